@@ -1,0 +1,53 @@
+//! Line and segment features as extracted from one scan set, in the robot frame. Entry points:
+//! [`LineObservation`], [`Corner`], [`Extraction`].
+
+use crate::geometry::Line;
+use nalgebra::{Matrix2, Point2};
+
+/// One extracted wall segment, in the robot frame: the fitted line with its (α, r) covariance and
+/// the two endpoints (the first and last supporting points projected onto the line, in scan order).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LineObservation {
+    /// The fitted line in the robot frame.
+    pub line: Line,
+    /// Covariance of (α, r): rad², rad·m, m².
+    pub covariance: Matrix2<f64>,
+    /// Endpoints on the line, in scan (counter-clockwise) order.
+    pub endpoints: [Point2<f64>; 2],
+    /// Number of scan points that support the fit.
+    pub num_points: usize,
+}
+
+impl LineObservation {
+    /// Length of the segment, metres.
+    #[must_use]
+    pub fn length(&self) -> f64 {
+        (self.endpoints[1] - self.endpoints[0]).norm()
+    }
+}
+
+/// Two consecutive segments that meet: the end of `first` and the start of `second` are close and
+/// their lines intersect near them. This adjacency is what builds chains in the map.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Corner {
+    /// Index into [`Extraction::segments`] of the segment whose end meets the other.
+    pub first: usize,
+    /// Index of the segment whose start meets `first`'s end.
+    pub second: usize,
+    /// The intersection of the two lines, robot frame.
+    pub point: Point2<f64>,
+}
+
+/// The result of extracting features from one scan set.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Extraction {
+    /// The segments, in scan order.
+    pub segments: Vec<LineObservation>,
+    /// Adjacencies between segments.
+    pub corners: Vec<Corner>,
+    /// All valid scan points in the robot frame, in the merged 360° order (for figures and for the
+    /// explorer's occupancy grid).
+    pub points: Vec<Point2<f64>>,
+    /// For each point, the index of the segment it supports, or `None` (clutter, too short).
+    pub point_segment: Vec<Option<usize>>,
+}
