@@ -36,20 +36,12 @@ pub struct Pose2 {
 
 impl Pose2 {
     /// The identity pose.
-    pub const IDENTITY: Pose2 = Pose2 {
-        x: 0.0,
-        y: 0.0,
-        phi: 0.0,
-    };
+    pub const IDENTITY: Pose2 = Pose2 { x: 0.0, y: 0.0, phi: 0.0 };
 
     /// A pose from its parts; the heading is wrapped.
     #[must_use]
     pub fn new(x: f64, y: f64, phi: f64) -> Self {
-        Pose2 {
-            x,
-            y,
-            phi: wrap_angle(phi),
-        }
+        Pose2 { x, y, phi: wrap_angle(phi) }
     }
 
     /// The pose as the column (x, y, φ).
@@ -74,11 +66,7 @@ impl Pose2 {
     #[must_use]
     pub fn compose(self, other: Pose2) -> Pose2 {
         let (s, c) = self.phi.sin_cos();
-        Pose2::new(
-            self.x + c * other.x - s * other.y,
-            self.y + s * other.x + c * other.y,
-            self.phi + other.phi,
-        )
+        Pose2::new(self.x + c * other.x - s * other.y, self.y + s * other.x + c * other.y, self.phi + other.phi)
     }
 
     /// Jacobians of `self ⊕ other` with respect to `self` (J₁⊕) and `other` (J₂⊕).
@@ -189,15 +177,9 @@ impl Line {
     #[must_use]
     pub fn new(alpha: f64, r: f64) -> Self {
         if r < 0.0 {
-            Line {
-                alpha: wrap_angle(alpha + PI),
-                r: -r,
-            }
+            Line { alpha: wrap_angle(alpha + PI), r: -r }
         } else {
-            Line {
-                alpha: wrap_angle(alpha),
-                r,
-            }
+            Line { alpha: wrap_angle(alpha), r }
         }
     }
 
@@ -265,10 +247,7 @@ impl Line {
             wrt_pose.row_mut(1).neg_mut();
             wrt_line.row_mut(1).neg_mut();
         }
-        (
-            Line::new(alpha, r),
-            LineTransformJacobians { wrt_pose, wrt_line },
-        )
+        (Line::new(alpha, r), LineTransformJacobians { wrt_pose, wrt_line })
     }
 
     /// This line (given in the parent frame) expressed in the child frame of `pose_parent_child`:
@@ -286,10 +265,7 @@ impl Line {
             wrt_pose.row_mut(1).neg_mut();
             wrt_line.row_mut(1).neg_mut();
         }
-        (
-            Line::new(alpha, r),
-            LineTransformJacobians { wrt_pose, wrt_line },
-        )
+        (Line::new(alpha, r), LineTransformJacobians { wrt_pose, wrt_line })
     }
 
     /// The difference `self − other` as (wrapped Δα, Δr), for innovations.
@@ -317,23 +293,11 @@ mod tests {
             v_plus[k] += h;
             v_minus[k] -= h;
             let (fp, fm) = (
-                f(Pose2 {
-                    x: v_plus[0],
-                    y: v_plus[1],
-                    phi: v_plus[2],
-                }),
-                f(Pose2 {
-                    x: v_minus[0],
-                    y: v_minus[1],
-                    phi: v_minus[2],
-                }),
+                f(Pose2 { x: v_plus[0], y: v_plus[1], phi: v_plus[2] }),
+                f(Pose2 { x: v_minus[0], y: v_minus[1], phi: v_minus[2] }),
             );
             for i in 0..M {
-                let d = if angle_rows.contains(&i) {
-                    wrap_angle(fp[i] - fm[i])
-                } else {
-                    fp[i] - fm[i]
-                };
+                let d = if angle_rows.contains(&i) { wrap_angle(fp[i] - fm[i]) } else { fp[i] - fm[i] };
                 j[(i, k)] = d / (2.0 * h);
             }
         }
@@ -341,26 +305,10 @@ mod tests {
     }
 
     const POSES: [Pose2; 4] = [
-        Pose2 {
-            x: 0.3,
-            y: -1.2,
-            phi: 0.7,
-        },
-        Pose2 {
-            x: -2.0,
-            y: 0.5,
-            phi: 3.0,
-        },
-        Pose2 {
-            x: 4.0,
-            y: 3.0,
-            phi: -2.5,
-        },
-        Pose2 {
-            x: 0.0,
-            y: 0.0,
-            phi: 0.0,
-        },
+        Pose2 { x: 0.3, y: -1.2, phi: 0.7 },
+        Pose2 { x: -2.0, y: 0.5, phi: 3.0 },
+        Pose2 { x: 4.0, y: 3.0, phi: -2.5 },
+        Pose2 { x: 0.0, y: 0.0, phi: 0.0 },
     ];
 
     #[test]
@@ -417,21 +365,12 @@ mod tests {
                 let i = p.inverse();
                 [i.x, i.y, i.phi]
             };
-            assert_relative_eq!(
-                a.inverse_jacobian(),
-                numeric_jacobian_pose(f, a, &[2]),
-                epsilon = 1e-6
-            );
+            assert_relative_eq!(a.inverse_jacobian(), numeric_jacobian_pose(f, a, &[2]), epsilon = 1e-6);
         }
     }
 
     fn lines() -> Vec<Line> {
-        vec![
-            Line::new(0.3, 2.0),
-            Line::new(-2.9, 0.4),
-            Line::new(1.6, 5.0),
-            Line::new(3.1, 0.05),
-        ]
+        vec![Line::new(0.3, 2.0), Line::new(-2.9, 0.4), Line::new(1.6, 5.0), Line::new(3.1, 0.05)]
     }
 
     #[test]

@@ -43,11 +43,7 @@ impl LaserScan {
     /// `[range_min, range_max]`.
     #[must_use]
     pub fn valid_range(&self, i: usize) -> Option<f64> {
-        self.ranges
-            .get(i)
-            .copied()
-            .flatten()
-            .filter(|r| r.is_finite() && *r >= self.range_min && *r <= self.range_max)
+        self.ranges.get(i).copied().flatten().filter(|r| r.is_finite() && *r >= self.range_min && *r <= self.range_max)
     }
 
     /// Hit points of the valid beams in the robot frame, in beam order.
@@ -87,11 +83,7 @@ impl OdometryIncrement {
     /// No motion, no uncertainty, at time `timestamp`.
     #[must_use]
     pub fn zero(timestamp: f64) -> Self {
-        OdometryIncrement {
-            timestamp,
-            delta: Pose2::IDENTITY,
-            covariance: Matrix3::zeros(),
-        }
+        OdometryIncrement { timestamp, delta: Pose2::IDENTITY, covariance: Matrix3::zeros() }
     }
 }
 
@@ -127,16 +119,10 @@ impl OdometryNoiseModel {
         let dist = delta.x.hypot(delta.y);
         let turn = delta.phi.abs();
         let s_along = (self.sigma_per_metre * dist).max(self.sigma_floor[0]);
-        let s_across =
-            (self.sigma_per_metre * dist * 0.5 + self.sigma_floor[1]).max(self.sigma_floor[1]);
-        let s_phi = (self.sigma_turn_per_metre * dist + self.sigma_per_radian * turn)
-            .max(self.sigma_floor[2]);
+        let s_across = (self.sigma_per_metre * dist * 0.5 + self.sigma_floor[1]).max(self.sigma_floor[1]);
+        let s_phi = (self.sigma_turn_per_metre * dist + self.sigma_per_radian * turn).max(self.sigma_floor[2]);
         // Along/across the direction of travel, rotated into the increment frame.
-        let heading = if dist > 1e-9 {
-            delta.y.atan2(delta.x)
-        } else {
-            0.0
-        };
+        let heading = if dist > 1e-9 { delta.y.atan2(delta.x) } else { 0.0 };
         let (s, c) = heading.sin_cos();
         let rot = nalgebra::Matrix2::new(c, -s, s, c);
         let local = nalgebra::Matrix2::new(s_along * s_along, 0.0, 0.0, s_across * s_across);
