@@ -1,1 +1,1015 @@
-//! TODO: being written
+//! The SLAM front door: one [`Slam`] interface over two estimators of the stochastic map, the
+//! full EKF ([`FilterKind::Full`]) and the SmartROB-2 paper's simplified EKF
+//! ([`FilterKind::Simplified`]), with data association ([`Association`]), map maintenance and
+//! an [`UpdateReport`] per update. Configuration: [`SlamConfig`].
+//!
+//! One update ([`Slam::update`]) does, in order:
+//! 1. **Gating.** For every observation and map line, the innovation of the observed (α, r)
+//!    against the predicted line-in-robot (observation model [`Line::to_child`]), its covariance
+//!    S = H P Hᵀ + R (with the robot–line cross term in the full filter) and the NIS νᵀS⁻¹ν,
+//!    against the χ²(2) gate at [`SlamConfig::gate_probability`]; then the segment-overlap
+//!    test: the observed segment moved into the map and projected on the map line must overlap
+//!    the map segment or leave a gap of at most [`SlamConfig::max_association_gap`] (widened by
+//!    twice the along-line σ of the endpoints from the pose uncertainty). Two collinear walls
+//!    with a doorway between them are different features.
+//! 2. **Association**: nearest neighbour or JCBB (Neira & Tardós 2001) over the gated pairs.
+//! 3. **Update** of the estimator with all pairings at once.
+//! 4. **Maintenance**: endpoints re-projected on the updated lines and extended by the
+//!    observed segments; unmatched observations (long enough) become new lines; lines that now
+//!    are the same wall are merged; lines seen only a few times that the scan sees through are
+//!    dropped (see [`SlamConfig::drop_max_observations`]).
+//! 5. Corner links from the extraction are recorded for [`Slam::chains`].
+
+mod full;
+mod simplified;
+
+use crate::association::{self, chi2_quantile, Candidate, JointCovariance};
+use crate::chain::{build_chains, Chain, ChainConfig};
+use crate::features::{Extraction, LineObservation};
+use crate::geometry::{Line, Pose2};
+use crate::map::{flip_covariance, line_difference, Feature, LineId, MapLine, SegmentExtent};
+use crate::sensor::OdometryIncrement;
+use nalgebra::{Matrix2, Matrix2x3, Matrix3, Matrix3x2, Point2, Vector2};
+use std::collections::{BTreeSet, HashSet};
+use std::fmt;
+use std::str::FromStr;
+
+/// Which estimator runs the stochastic map.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum FilterKind {
+    /// Full EKF: full covariance with all robot–line and line–line correlations.
+    #[default]
+    Full,
+    /// The paper's simplified EKF: robot 3×3 and one 2×2 per line, no cross terms.
+    Simplified,
+}
+
+/// Which data association runs in [`Slam::update`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Association {
+    /// Each observation takes its individually compatible map line with the smallest NIS.
+    NearestNeighbour,
+    /// Joint compatibility branch and bound (Neira & Tardós 2001).
+    #[default]
+    Jcbb,
+}
+
+/// A name that is not one of the valid values of a [`FilterKind`] or [`Association`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown {what} '{given}' (valid: {valid})")]
+pub struct ParseKindError {
+    what: &'static str,
+    given: String,
+    valid: &'static str,
+}
+
+impl FromStr for FilterKind {
+    type Err = ParseKindError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "full" => Ok(FilterKind::Full),
+            "simplified" => Ok(FilterKind::Simplified),
+            _ => Err(ParseKindError { what: "filter", given: s.to_owned(), valid: "full, simplified" }),
+        }
+    }
+}
+
+impl fmt::Display for FilterKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            FilterKind::Full => "full",
+            FilterKind::Simplified => "simplified",
+        })
+    }
+}
+
+impl FromStr for Association {
+    type Err = ParseKindError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "nn" => Ok(Association::NearestNeighbour),
+            "jcbb" => Ok(Association::Jcbb),
+            _ => Err(ParseKindError { what: "association", given: s.to_owned(), valid: "nn, jcbb" }),
+        }
+    }
+}
+
+impl fmt::Display for Association {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Association::NearestNeighbour => "nn",
+            Association::Jcbb => "jcbb",
+        })
+    }
+}
+
+/// Everything [`Slam`] can be tuned with. `Default` gives the documented values.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SlamConfig {
+    /// The estimator (default [`FilterKind::Full`]).
+    pub filter: FilterKind,
+    /// The association (default [`Association::Jcbb`]: on the crate's synthetic sequences it
+    /// makes fewer wrong pairings than nearest neighbour at the same gate; see the closing note
+    /// of `tests/consistency.rs`).
+    pub association: Association,
+    /// Probability of the individual χ²(2) gate and of the joint χ²(2k) gate (default 0.99:
+    /// 9.21 for one observation).
+    pub gate_probability: f64,
+    /// Largest gap along the line between an observed segment and a map segment for them to be
+    /// matched, metres (default 0.25), widened by twice the along-line σ of the observed
+    /// endpoints from the pose uncertainty. Smaller than a doorway.
+    pub max_association_gap: f64,
+    /// An unmatched observation whose NIS against a map line it overlaps is below the χ²(2)
+    /// quantile at this probability (default 0.9999: 18.4) is a near miss: neither fused nor
+    /// made a new line ([`RejectReason::NearMiss`]). A true observation fails the match gate
+    /// now and then (1% of them at 0.99); without this band each failure would duplicate a wall.
+    pub new_line_probability: f64,
+    /// Shorter unmatched observations do not create lines, metres (default 0.25).
+    pub min_new_line_length: f64,
+    /// Probability of the χ²(2) test on the difference of two map lines for a merge
+    /// (default 0.99).
+    pub merge_probability: f64,
+    /// Largest gap between the extents of two map lines that are merged, metres (default 0.25).
+    pub max_merge_gap: f64,
+    /// Largest angle between two merged lines, radians (default 5°): a guard for very uncertain
+    /// lines.
+    pub max_merge_angle: f64,
+    /// Largest distance of either endpoint of one merged segment from the other's line, metres
+    /// (default 0.15): the same guard.
+    pub max_merge_distance: f64,
+    /// Two overlapping lines within this angle (radians, default 1°) and whose endpoints lie
+    /// within [`SlamConfig::merge_close_distance`] of the other line are merged whatever their
+    /// covariance says: two very certain estimates of one wall can disagree by a few millimetres
+    /// more than their χ² test allows.
+    pub merge_close_angle: f64,
+    /// See [`SlamConfig::merge_close_angle`], metres (default 0.03).
+    pub merge_close_distance: f64,
+    /// Drop rule: a line with at most this many observations (default 1: seen once), not
+    /// matched in the current update, is removed when the current scan sees through it: of its
+    /// sample points (every 0.1 m along the segment) that a beam points at (within 1.5°),
+    /// at least [`SlamConfig::drop_min_samples`] and at least [`SlamConfig::drop_fraction`] of
+    /// them have the beam's hit farther than the segment by more than
+    /// [`SlamConfig::drop_margin`]. Set to 0 to never drop.
+    pub drop_max_observations: u32,
+    /// See [`SlamConfig::drop_max_observations`], metres (default 0.2).
+    pub drop_margin: f64,
+    /// See [`SlamConfig::drop_max_observations`] (default 0.5).
+    pub drop_fraction: f64,
+    /// See [`SlamConfig::drop_max_observations`] (default 3).
+    pub drop_min_samples: usize,
+    /// Node budget of one JCBB search (default 20 000); the best hypothesis found so far is
+    /// used when it runs out.
+    pub jcbb_node_budget: usize,
+    /// Rules for [`Slam::chains`].
+    pub chain: ChainConfig,
+}
+
+impl Default for SlamConfig {
+    fn default() -> Self {
+        SlamConfig {
+            filter: FilterKind::Full,
+            association: Association::Jcbb,
+            gate_probability: 0.99,
+            max_association_gap: 0.25,
+            new_line_probability: 0.9999,
+            min_new_line_length: 0.25,
+            merge_probability: 0.99,
+            max_merge_gap: 0.25,
+            max_merge_angle: 5f64.to_radians(),
+            max_merge_distance: 0.15,
+            merge_close_angle: 1f64.to_radians(),
+            merge_close_distance: 0.03,
+            drop_max_observations: 1,
+            drop_margin: 0.2,
+            drop_fraction: 0.5,
+            drop_min_samples: 3,
+            jcbb_node_budget: 20_000,
+            chain: ChainConfig::default(),
+        }
+    }
+}
+
+/// Why an observation was not matched to a map line.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum RejectReason {
+    /// The map is empty.
+    NoCandidate,
+    /// Every map line failed the χ² gate; `best_nis` is the smallest NIS seen.
+    OutsideGate {
+        /// Smallest NIS over all map lines.
+        best_nis: f64,
+    },
+    /// Some map line passed the gate but its segment does not overlap the observed one.
+    NoOverlap {
+        /// NIS of the best such line.
+        best_nis: f64,
+    },
+    /// Outside the match gate of a line it overlaps, but inside the new-line band
+    /// ([`SlamConfig::new_line_probability`]): neither fused nor made a new line.
+    NearMiss {
+        /// NIS against that line.
+        best_nis: f64,
+    },
+    /// Individually compatible with some line, but left out of the jointly compatible
+    /// hypothesis (JCBB): treated as spurious, creates no line.
+    NotJointlyCompatible {
+        /// NIS of its best individual candidate.
+        best_nis: f64,
+    },
+    /// Unmatched and shorter than [`SlamConfig::min_new_line_length`]: no line created.
+    TooShort,
+    /// Non-finite numbers or a covariance that is not positive definite.
+    InvalidObservation,
+    /// The update with this pairing failed numerically (innovation covariance not positive
+    /// definite); the observation was not used.
+    NumericalFailure,
+}
+
+/// What happened to one observation in an update.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObservationOutcome {
+    /// Index into [`Extraction::segments`].
+    pub index: usize,
+    /// The map line it was fused into.
+    pub matched: Option<LineId>,
+    /// Its innovation against the matched line, before the update (rad, m).
+    pub innovation: Option<Vector2<f64>>,
+    /// Its NIS against the matched line.
+    pub nis: Option<f64>,
+    /// Why it was not matched.
+    pub rejected: Option<RejectReason>,
+    /// The line it created, when unmatched.
+    pub created: Option<LineId>,
+}
+
+/// The result of one [`Slam::update`]. Ids are those assigned during the update: a line named
+/// in `observations` or `new_lines` may have been merged away or removed in the same update
+/// (see `merged` and `removed`).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct UpdateReport {
+    /// One entry per extracted segment, in order.
+    pub observations: Vec<ObservationOutcome>,
+    /// Lines created by this update.
+    pub new_lines: Vec<LineId>,
+    /// Merges (kept, removed): the second was fused into the first and no longer exists.
+    pub merged: Vec<(LineId, LineId)>,
+    /// Lines dropped by the contradiction rule.
+    pub removed: Vec<LineId>,
+}
+
+impl UpdateReport {
+    /// Number of observations fused into existing lines.
+    #[must_use]
+    pub fn num_matched(&self) -> usize {
+        self.observations.iter().filter(|o| o.matched.is_some()).count()
+    }
+}
+
+/// The estimator update failed: an innovation covariance was not positive definite.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct NotPositiveDefinite;
+
+/// A pairing handed to an estimator: map line `slot` observed as `observed` (robot frame).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Pairing {
+    pub slot: usize,
+    pub observed: Line,
+    pub noise: Matrix2<f64>,
+}
+
+/// The two estimators behind one interface. Slots are positions in creation order; removing a
+/// line shifts the later slots (the caller keeps ids).
+pub(crate) trait Estimator: fmt::Debug + Send + Sync {
+    fn clone_box(&self) -> Box<dyn Estimator>;
+    fn predict(&mut self, delta: Pose2, q: &Matrix3<f64>);
+    fn pose(&self) -> Pose2;
+    fn pose_covariance(&self) -> Matrix3<f64>;
+    fn num_lines(&self) -> usize;
+    fn line(&self, slot: usize) -> Line;
+    fn line_covariance(&self, slot: usize) -> Matrix2<f64>;
+    fn robot_line_covariance(&self, slot: usize) -> Matrix3x2<f64>;
+    fn line_line_covariance(&self, a: usize, b: usize) -> Matrix2<f64>;
+    fn update(&mut self, pairings: &[Pairing]) -> Result<(), NotPositiveDefinite>;
+    fn add_lines(&mut self, observations: &[(Line, Matrix2<f64>)]);
+    fn remove_line(&mut self, slot: usize);
+    fn merge_lines(&mut self, keep: usize, drop: usize) -> Result<(), NotPositiveDefinite>;
+}
+
+impl Clone for Box<dyn Estimator> {
+    fn clone(&self) -> Self {
+        self.clone_box()
+    }
+}
+
+/// The linearised observation of a map line from a pose.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ObservationModel {
+    /// ν = z − h(x̂), with z flipped to (α + π, −r) when its normal points away from the
+    /// prediction's (continuity near r = 0).
+    pub innovation: Vector2<f64>,
+    pub h_pose: Matrix2x3<f64>,
+    pub h_line: Matrix2<f64>,
+    /// R in the sign convention of the innovation.
+    pub noise: Matrix2<f64>,
+}
+
+/// Observation model h(x_r, l) = l seen from x_r ([`Line::to_child`]) and its Jacobians
+/// (Castellanos & Tardós 1999, eq. 5.10), with the innovation against `observed`.
+pub(crate) fn observation_model(
+    pose_map_robot: Pose2,
+    line_in_map: Line,
+    observed: Line,
+    noise: Matrix2<f64>,
+) -> ObservationModel {
+    let (predicted, jac) = line_in_map.to_child(pose_map_robot);
+    let (difference, flipped) = line_difference(predicted, observed);
+    ObservationModel {
+        innovation: -difference,
+        h_pose: jac.wrt_pose,
+        h_line: jac.wrt_line,
+        noise: if flipped { flip_covariance(noise) } else { noise },
+    }
+}
+
+/// SLAM over line features: pose and stochastic map, one interface over both filters.
+#[derive(Debug, Clone)]
+pub struct Slam {
+    config: SlamConfig,
+    estimator: Box<dyn Estimator>,
+    /// Parallel to the estimator's slots, sorted by id.
+    features: Vec<Feature>,
+    next_id: u32,
+    step: u64,
+    /// Pairs (smaller id, larger id) of lines that an extracted corner linked.
+    corner_links: BTreeSet<(LineId, LineId)>,
+    /// χ² gate thresholds by degrees of freedom (index 0 unused).
+    gates: Vec<f64>,
+    merge_gate: f64,
+    new_line_gate: f64,
+}
+
+struct CovarianceView<'a>(&'a dyn Estimator);
+
+impl JointCovariance for CovarianceView<'_> {
+    fn pose_covariance(&self) -> Matrix3<f64> {
+        self.0.pose_covariance()
+    }
+    fn robot_line_covariance(&self, slot: usize) -> Matrix3x2<f64> {
+        self.0.robot_line_covariance(slot)
+    }
+    fn line_line_covariance(&self, a: usize, b: usize) -> Matrix2<f64> {
+        self.0.line_line_covariance(a, b)
+    }
+}
+
+fn observation_is_valid(obs: &LineObservation) -> bool {
+    let c = obs.covariance;
+    obs.line.alpha.is_finite()
+        && obs.line.r.is_finite()
+        && obs.line.r >= 0.0
+        && c.iter().all(|v| v.is_finite())
+        && c[(0, 0)] > 0.0
+        && c[(1, 1)] > 0.0
+        && c[(0, 0)] * c[(1, 1)] - c[(0, 1)] * c[(1, 0)] > 0.0
+        && obs.endpoints.iter().all(|p| p.x.is_finite() && p.y.is_finite())
+}
+
+impl Slam {
+    /// A map with the robot at its origin with zero covariance, and no lines.
+    #[must_use]
+    pub fn new(config: SlamConfig) -> Slam {
+        let estimator: Box<dyn Estimator> = match config.filter {
+            FilterKind::Full => Box::new(full::FullEkf::new()),
+            FilterKind::Simplified => Box::new(simplified::SimplifiedEkf::new()),
+        };
+        let p = config.gate_probability.clamp(1e-6, 1.0 - 1e-12);
+        Slam {
+            config,
+            estimator,
+            features: Vec::new(),
+            next_id: 0,
+            step: 0,
+            corner_links: BTreeSet::new(),
+            gates: (0..=2).map(|k| chi2_quantile(k, p)).collect(),
+            merge_gate: chi2_quantile(2, config.merge_probability.clamp(1e-6, 1.0 - 1e-12)),
+            new_line_gate: chi2_quantile(2, config.new_line_probability.clamp(1e-6, 1.0 - 1e-12)),
+        }
+    }
+
+    /// The configuration it runs with.
+    #[must_use]
+    pub fn config(&self) -> &SlamConfig {
+        &self.config
+    }
+
+    /// Number of updates so far.
+    #[must_use]
+    pub fn step(&self) -> u64 {
+        self.step
+    }
+
+    /// Number of map lines.
+    #[must_use]
+    pub fn num_lines(&self) -> usize {
+        self.features.len()
+    }
+
+    /// Moves the robot by an odometry increment (the pose at the later instant in the robot
+    /// frame at the earlier one) with its covariance. An increment with non-finite numbers is
+    /// ignored; the covariance is symmetrised.
+    pub fn predict(&mut self, odometry: &OdometryIncrement) {
+        let q = odometry.covariance;
+        if !odometry.delta.is_finite() || q.iter().any(|v| !v.is_finite()) {
+            return;
+        }
+        let q = (q + q.transpose()) * 0.5;
+        self.estimator.predict(odometry.delta, &q);
+    }
+
+    /// The robot pose in the map frame.
+    #[must_use]
+    pub fn pose(&self) -> Pose2 {
+        self.estimator.pose()
+    }
+
+    /// The robot pose covariance (x, y, φ).
+    #[must_use]
+    pub fn pose_covariance(&self) -> Matrix3<f64> {
+        self.estimator.pose_covariance()
+    }
+
+    /// All map lines, sorted by id.
+    #[must_use]
+    pub fn lines(&self) -> Vec<MapLine> {
+        (0..self.features.len()).map(|s| self.map_line(s)).collect()
+    }
+
+    /// One map line, `None` if the id does not (or no longer) exist.
+    #[must_use]
+    pub fn line(&self, id: LineId) -> Option<MapLine> {
+        self.slot_of(id).map(|s| self.map_line(s))
+    }
+
+    /// The pairs of lines that extracted corners linked (smaller id first).
+    #[must_use]
+    pub fn corner_links(&self) -> Vec<(LineId, LineId)> {
+        self.corner_links.iter().copied().collect()
+    }
+
+    /// The chains of map segments and their open ends ([`build_chains`] with
+    /// [`SlamConfig::chain`] and the corner links).
+    #[must_use]
+    pub fn chains(&self) -> Vec<Chain> {
+        build_chains(&self.lines(), &self.corner_links(), &self.config.chain)
+    }
+
+    fn slot_of(&self, id: LineId) -> Option<usize> {
+        self.features.binary_search_by_key(&id, |f| f.id).ok()
+    }
+
+    fn map_line(&self, slot: usize) -> MapLine {
+        let f = &self.features[slot];
+        MapLine {
+            id: f.id,
+            line: self.estimator.line(slot),
+            covariance: self.estimator.line_covariance(slot),
+            segment: f.segment,
+            observations: f.observations,
+        }
+    }
+
+    /// The χ² gate for `k` pairings (2k degrees of freedom).
+    fn gate(&mut self, k: usize) -> f64 {
+        while self.gates.len() <= 2 * k {
+            let dof = self.gates.len();
+            let p = self.config.gate_probability.clamp(1e-6, 1.0 - 1e-12);
+            self.gates.push(chi2_quantile(dof, p));
+        }
+        self.gates[2 * k]
+    }
+
+    /// Associates the extraction with the map, updates the filter and maintains the map.
+    /// See the module documentation for the steps.
+    pub fn update(&mut self, extraction: &Extraction) -> UpdateReport {
+        self.step += 1;
+        let segments = &extraction.segments;
+        let mut report = UpdateReport {
+            observations: (0..segments.len())
+                .map(|index| ObservationOutcome {
+                    index,
+                    matched: None,
+                    innovation: None,
+                    nis: None,
+                    rejected: None,
+                    created: None,
+                })
+                .collect(),
+            ..UpdateReport::default()
+        };
+
+        // 1. Gating.
+        let candidates = self.gate_all(segments, &mut report);
+        // 2. Association.
+        let choice: Vec<Option<usize>> = match self.config.association {
+            Association::NearestNeighbour => association::nearest_neighbour(&candidates),
+            Association::Jcbb => {
+                let max_k = candidates.iter().filter(|c| !c.is_empty()).count();
+                for k in 1..=max_k {
+                    self.gate(k);
+                }
+                let gates = self.gates.clone();
+                let gate = move |k: usize| gates[2 * k];
+                association::jcbb(
+                    &candidates,
+                    &CovarianceView(self.estimator.as_ref()),
+                    &gate,
+                    self.config.jcbb_node_budget,
+                )
+                .choice
+            }
+        };
+        let mut pairings = Vec::new();
+        let mut paired_obs = Vec::new();
+        for (i, c) in choice.iter().enumerate() {
+            match c {
+                Some(k) => {
+                    let cand = &candidates[i][*k];
+                    pairings.push(Pairing {
+                        slot: cand.slot,
+                        observed: segments[i].line,
+                        noise: segments[i].covariance,
+                    });
+                    paired_obs.push((i, cand.slot));
+                    let out = &mut report.observations[i];
+                    out.matched = Some(self.features[cand.slot].id);
+                    out.innovation = Some(cand.innovation);
+                    out.nis = Some(cand.nis);
+                }
+                None => {
+                    if let Some(best) = candidates[i].first() {
+                        report.observations[i].rejected =
+                            Some(RejectReason::NotJointlyCompatible { best_nis: best.nis });
+                    }
+                }
+            }
+        }
+
+        // 3. Update.
+        if self.estimator.update(&pairings).is_err() {
+            // Fall back to one pairing at a time, skipping those that fail.
+            let mut kept = Vec::new();
+            for (pair, &(i, slot)) in pairings.iter().zip(&paired_obs) {
+                if self.estimator.update(std::slice::from_ref(pair)).is_ok() {
+                    kept.push((i, slot));
+                } else {
+                    let out = &mut report.observations[i];
+                    out.matched = None;
+                    out.innovation = None;
+                    out.nis = None;
+                    out.rejected = Some(RejectReason::NumericalFailure);
+                }
+            }
+            paired_obs = kept;
+        }
+
+        // 4. Maintenance: extents on the moved lines, extension by the observed segments.
+        for slot in 0..self.features.len() {
+            let line = self.estimator.line(slot);
+            self.features[slot].reproject(line);
+        }
+        let pose = self.estimator.pose();
+        let mut touched: Vec<LineId> = Vec::new();
+        for &(i, slot) in &paired_obs {
+            let line = self.estimator.line(slot);
+            let obs = &segments[i];
+            let seen = SegmentExtent::of_points(
+                line,
+                pose.transform_point(obs.endpoints[0]),
+                pose.transform_point(obs.endpoints[1]),
+            );
+            let f = &mut self.features[slot];
+            f.segment = f.extent(line).union(seen).endpoints(line);
+            f.observations += 1;
+            f.last_seen_step = self.step;
+            touched.push(f.id);
+        }
+        self.create_lines(segments, &mut report, &mut touched);
+        self.record_corner_links(extraction, &report);
+        self.merge_touched(&touched, &mut report);
+        self.drop_contradicted(extraction, &mut report);
+        report
+    }
+
+    /// Individual gating of every observation against every map line (step 1).
+    fn gate_all(&mut self, segments: &[LineObservation], report: &mut UpdateReport) -> Vec<Vec<Candidate>> {
+        let gate = self.gate(1);
+        let pose = self.estimator.pose();
+        let p_rr = self.estimator.pose_covariance();
+        let n = self.features.len();
+        let lines: Vec<(Line, Matrix2<f64>, Matrix3x2<f64>)> = (0..n)
+            .map(|s| {
+                (self.estimator.line(s), self.estimator.line_covariance(s), self.estimator.robot_line_covariance(s))
+            })
+            .collect();
+        let mut all = Vec::with_capacity(segments.len());
+        for (i, obs) in segments.iter().enumerate() {
+            let mut candidates = Vec::new();
+            if !observation_is_valid(obs) {
+                report.observations[i].rejected = Some(RejectReason::InvalidObservation);
+                all.push(candidates);
+                continue;
+            }
+            let ends_in_map = obs.endpoints.map(|p| pose.transform_point(p));
+            let mut best_nis = f64::INFINITY;
+            let mut best_no_overlap = f64::INFINITY;
+            let mut near_miss = f64::INFINITY;
+            for (slot, (line, p_ll, p_rl)) in lines.iter().enumerate() {
+                let m = observation_model(pose, *line, obs.line, obs.covariance);
+                let cross = m.h_pose * p_rl * m.h_line.transpose();
+                let s = m.h_pose * p_rr * m.h_pose.transpose()
+                    + cross
+                    + cross.transpose()
+                    + m.h_line * p_ll * m.h_line.transpose()
+                    + m.noise;
+                let s = (s + s.transpose()) * 0.5;
+                let Some(s_inv) = s.try_inverse() else {
+                    continue;
+                };
+                let nis = m.innovation.dot(&(s_inv * m.innovation));
+                if !nis.is_finite() || nis < 0.0 {
+                    continue;
+                }
+                best_nis = best_nis.min(nis);
+                if nis > gate.max(self.new_line_gate) {
+                    continue;
+                }
+                let seen = SegmentExtent::of_points(*line, ends_in_map[0], ends_in_map[1]);
+                let known = self.features[slot].extent(*line);
+                let slack = 2.0 * along_line_sigma(pose, &p_rr, line, &obs.endpoints);
+                let overlaps = seen.gap(known) <= self.config.max_association_gap + slack;
+                if nis > gate {
+                    if overlaps {
+                        near_miss = near_miss.min(nis);
+                    }
+                    continue;
+                }
+                if !overlaps {
+                    best_no_overlap = best_no_overlap.min(nis);
+                    continue;
+                }
+                candidates.push(Candidate {
+                    slot,
+                    innovation: m.innovation,
+                    h_pose: m.h_pose,
+                    h_line: m.h_line,
+                    noise: m.noise,
+                    covariance: s,
+                    nis,
+                });
+            }
+            candidates.sort_by(|a, b| a.nis.total_cmp(&b.nis));
+            if candidates.is_empty() {
+                report.observations[i].rejected = Some(if near_miss.is_finite() {
+                    RejectReason::NearMiss { best_nis: near_miss }
+                } else if best_no_overlap.is_finite() {
+                    RejectReason::NoOverlap { best_nis: best_no_overlap }
+                } else if best_nis.is_finite() {
+                    RejectReason::OutsideGate { best_nis }
+                } else {
+                    RejectReason::NoCandidate
+                });
+            }
+            all.push(candidates);
+        }
+        all
+    }
+
+    /// Unmatched, long enough observations become new lines (state augmentation).
+    fn create_lines(&mut self, segments: &[LineObservation], report: &mut UpdateReport, touched: &mut Vec<LineId>) {
+        let mut new = Vec::new();
+        for out in &mut report.observations {
+            let creates = matches!(
+                out.rejected,
+                Some(RejectReason::NoCandidate | RejectReason::OutsideGate { .. } | RejectReason::NoOverlap { .. })
+            );
+            if !creates {
+                continue;
+            }
+            let obs = &segments[out.index];
+            if obs.length() < self.config.min_new_line_length {
+                out.rejected = Some(RejectReason::TooShort);
+                continue;
+            }
+            new.push(out.index);
+        }
+        if new.is_empty() {
+            return;
+        }
+        let first_slot = self.features.len();
+        let batch: Vec<(Line, Matrix2<f64>)> =
+            new.iter().map(|&i| (segments[i].line, segments[i].covariance)).collect();
+        self.estimator.add_lines(&batch);
+        let pose = self.estimator.pose();
+        for (k, &i) in new.iter().enumerate() {
+            let line = self.estimator.line(first_slot + k);
+            let obs = &segments[i];
+            let extent = SegmentExtent::of_points(
+                line,
+                pose.transform_point(obs.endpoints[0]),
+                pose.transform_point(obs.endpoints[1]),
+            );
+            let id = LineId(self.next_id);
+            self.next_id += 1;
+            self.features.push(Feature {
+                id,
+                segment: extent.endpoints(line),
+                observations: 1,
+                created_step: self.step,
+                last_seen_step: self.step,
+            });
+            report.observations[i].created = Some(id);
+            report.new_lines.push(id);
+            touched.push(id);
+        }
+    }
+
+    /// Corners between two segments that both ended up in map lines link those lines.
+    fn record_corner_links(&mut self, extraction: &Extraction, report: &UpdateReport) {
+        let line_of = |i: usize| report.observations.get(i).and_then(|o| o.matched.or(o.created));
+        for corner in &extraction.corners {
+            if let (Some(a), Some(b)) = (line_of(corner.first), line_of(corner.second)) {
+                if a != b {
+                    self.corner_links.insert((a.min(b), a.max(b)));
+                }
+            }
+        }
+    }
+
+    /// Merges lines touched in this update with any line that became the same wall: the
+    /// angle and distance guards, extents that overlap or leave at most
+    /// [`SlamConfig::max_merge_gap`], and either the χ²(2) test on the difference of the two
+    /// estimates (with their cross-covariance) at [`SlamConfig::merge_probability`] or the
+    /// closeness rule of [`SlamConfig::merge_close_angle`]. The line with more
+    /// observations (the older on a tie) is kept.
+    fn merge_touched(&mut self, touched: &[LineId], report: &mut UpdateReport) {
+        let mut queue: Vec<LineId> = touched.to_vec();
+        queue.sort();
+        queue.dedup();
+        while let Some(id) = queue.pop() {
+            let Some(a) = self.slot_of(id) else { continue };
+            let partner = (0..self.features.len()).find(|&b| b != a && self.same_wall(a, b));
+            let Some(b) = partner else { continue };
+            let (fa, fb) = (&self.features[a], &self.features[b]);
+            let a_wins = fa.observations > fb.observations || (fa.observations == fb.observations && fa.id < fb.id);
+            let (keep, drop) = if a_wins { (a, b) } else { (b, a) };
+            let (keep_id, drop_id) = (self.features[keep].id, self.features[drop].id);
+            let drop_feature = self.features[drop].clone();
+            if self.estimator.merge_lines(keep, drop).is_err() {
+                continue;
+            }
+            self.features.remove(drop);
+            let keep = self.slot_of(keep_id).unwrap_or(keep);
+            // The merge moved correlated lines: re-project every extent.
+            for slot in 0..self.features.len() {
+                let line = self.estimator.line(slot);
+                self.features[slot].reproject(line);
+            }
+            let line = self.estimator.line(keep);
+            let f = &mut self.features[keep];
+            let union = f.extent(line).union(drop_feature.extent(line));
+            f.segment = union.endpoints(line);
+            f.observations += drop_feature.observations;
+            f.last_seen_step = f.last_seen_step.max(drop_feature.last_seen_step);
+            f.created_step = f.created_step.min(drop_feature.created_step);
+            self.relabel_links(drop_id, keep_id);
+            report.merged.push((keep_id, drop_id));
+            queue.push(keep_id);
+        }
+    }
+
+    fn same_wall(&self, a: usize, b: usize) -> bool {
+        let (la, lb) = (self.estimator.line(a), self.estimator.line(b));
+        let (d, flipped) = line_difference(la, lb);
+        if d[0].abs() > self.config.max_merge_angle {
+            return false;
+        }
+        let (fa, fb) = (&self.features[a], &self.features[b]);
+        if fb.segment.iter().any(|p| la.signed_distance(*p).abs() > self.config.max_merge_distance)
+            || fa.segment.iter().any(|p| lb.signed_distance(*p).abs() > self.config.max_merge_distance)
+        {
+            return false;
+        }
+        if fa.extent(la).gap(fb.extent(la)) > self.config.max_merge_gap {
+            return false;
+        }
+        if d[0].abs() <= self.config.merge_close_angle
+            && fb.segment.iter().all(|p| la.signed_distance(*p).abs() <= self.config.merge_close_distance)
+            && fa.segment.iter().all(|p| lb.signed_distance(*p).abs() <= self.config.merge_close_distance)
+        {
+            return true;
+        }
+        // ∂d/∂l_b: −I, or −diag(1, −1) when l_b was flipped.
+        let g = if flipped { Matrix2::new(-1.0, 0.0, 0.0, 1.0) } else { -Matrix2::identity() };
+        let p_ab = self.estimator.line_line_covariance(a, b);
+        let c = self.estimator.line_covariance(a)
+            + g * self.estimator.line_covariance(b) * g.transpose()
+            + p_ab * g.transpose()
+            + g * p_ab.transpose();
+        let c = (c + c.transpose()) * 0.5;
+        match c.try_inverse() {
+            Some(inv) => d.dot(&(inv * d)) <= self.merge_gate,
+            None => false,
+        }
+    }
+
+    fn relabel_links(&mut self, from: LineId, to: LineId) {
+        let links = std::mem::take(&mut self.corner_links);
+        self.corner_links = links
+            .into_iter()
+            .filter_map(|(a, b)| {
+                let a = if a == from { to } else { a };
+                let b = if b == from { to } else { b };
+                (a != b).then(|| (a.min(b), a.max(b)))
+            })
+            .collect();
+    }
+
+    /// The drop rule of [`SlamConfig::drop_max_observations`].
+    fn drop_contradicted(&mut self, extraction: &Extraction, report: &mut UpdateReport) {
+        if self.config.drop_max_observations == 0 || extraction.points.is_empty() {
+            return;
+        }
+        let suspects: Vec<LineId> = self
+            .features
+            .iter()
+            .filter(|f| f.observations <= self.config.drop_max_observations && f.last_seen_step < self.step)
+            .map(|f| f.id)
+            .collect();
+        if suspects.is_empty() {
+            return;
+        }
+        let beams = BeamIndex::new(&extraction.points);
+        let pose = self.estimator.pose();
+        let matched_now: HashSet<LineId> = report.observations.iter().filter_map(|o| o.matched).collect();
+        for id in suspects {
+            if matched_now.contains(&id) {
+                continue;
+            }
+            let Some(slot) = self.slot_of(id) else {
+                continue;
+            };
+            let [p, q] = self.features[slot].segment;
+            let length = (q - p).norm();
+            let samples = ((length / 0.1).ceil() as usize).clamp(2, 50);
+            let (mut through, mut looked) = (0usize, 0usize);
+            for k in 0..=samples {
+                let t = k as f64 / samples as f64;
+                let in_robot = pose.inverse_transform_point(p + (q - p) * t);
+                let range = in_robot.coords.norm();
+                if range < 0.1 {
+                    continue;
+                }
+                let bearing = in_robot.y.atan2(in_robot.x);
+                if let Some(hit) = beams.range_at(bearing, 1.5f64.to_radians()) {
+                    looked += 1;
+                    if hit > range + self.config.drop_margin {
+                        through += 1;
+                    }
+                }
+            }
+            if through >= self.config.drop_min_samples && through as f64 >= self.config.drop_fraction * looked as f64 {
+                self.estimator.remove_line(slot);
+                self.features.remove(slot);
+                self.corner_links.retain(|&(a, b)| a != id && b != id);
+                report.removed.push(id);
+            }
+        }
+    }
+}
+
+/// The scan points sorted by bearing from the robot origin, for "what does the beam toward
+/// this point hit" queries.
+struct BeamIndex {
+    /// (bearing, range), sorted by bearing.
+    beams: Vec<(f64, f64)>,
+}
+
+impl BeamIndex {
+    fn new(points: &[Point2<f64>]) -> Self {
+        let mut beams: Vec<(f64, f64)> = points
+            .iter()
+            .filter(|p| p.x.is_finite() && p.y.is_finite())
+            .map(|p| (p.y.atan2(p.x), p.coords.norm()))
+            .collect();
+        beams.sort_by(|a, b| a.0.total_cmp(&b.0));
+        BeamIndex { beams }
+    }
+
+    /// The range of the point nearest in bearing to `bearing`, if within `tolerance`.
+    fn range_at(&self, bearing: f64, tolerance: f64) -> Option<f64> {
+        if self.beams.is_empty() {
+            return None;
+        }
+        let n = self.beams.len();
+        let i = self.beams.partition_point(|b| b.0 < bearing);
+        let neighbours = [i % n, (i + n - 1) % n];
+        neighbours
+            .iter()
+            .map(|&j| {
+                let (b, r) = self.beams[j];
+                (crate::geometry::wrap_angle(b - bearing).abs(), r)
+            })
+            .filter(|(d, _)| *d <= tolerance)
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .map(|(_, r)| r)
+    }
+}
+
+/// σ along `line` of the observed endpoints moved into the map, from the pose uncertainty
+/// alone (the larger of the two ends): ∂p_map/∂pose = [I₂ | R·(−y, x)ᵀ].
+fn along_line_sigma(pose: Pose2, p_rr: &Matrix3<f64>, line: &Line, endpoints_in_robot: &[Point2<f64>; 2]) -> f64 {
+    let d = line.direction();
+    let rot = pose.rotation();
+    endpoints_in_robot
+        .iter()
+        .map(|p| {
+            let dphi = rot * Vector2::new(-p.y, p.x);
+            let g = nalgebra::RowVector3::new(d.x, d.y, d.dot(&dphi));
+            (g * p_rr * g.transpose())[0].max(0.0).sqrt()
+        })
+        .fold(0.0, f64::max)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kinds_parse_and_print() {
+        for kind in [FilterKind::Full, FilterKind::Simplified] {
+            assert_eq!(kind.to_string().parse::<FilterKind>(), Ok(kind));
+        }
+        for a in [Association::NearestNeighbour, Association::Jcbb] {
+            assert_eq!(a.to_string().parse::<Association>(), Ok(a));
+        }
+        let err = "ekf".parse::<FilterKind>().unwrap_err().to_string();
+        assert_eq!(err, "unknown filter 'ekf' (valid: full, simplified)");
+        let err = "x".parse::<Association>().unwrap_err().to_string();
+        assert!(err.contains("nn, jcbb"), "{err}");
+    }
+
+    /// The innovation Jacobians of the observation model against finite differences of the
+    /// innovation in the state (pose and line), including the flipped case near r = 0.
+    #[test]
+    fn observation_model_jacobians_match_finite_differences() {
+        let noise = Matrix2::new(1e-4, 2e-5, 2e-5, 3e-4);
+        let cases = [
+            (Pose2::new(0.5, -0.3, 0.4), Line::new(0.9, 3.0)),
+            (Pose2::new(-1.0, 2.0, -2.8), Line::new(-2.0, 1.5)),
+            (Pose2::new(0.0, 0.05, 0.0), Line::new(1.0, 0.02)),
+        ];
+        for (pose, line) in cases {
+            for observed in [line.to_child(pose).0, Line::new(0.1, 0.5)] {
+                let m = observation_model(pose, line, observed, noise);
+                let h = 1e-6;
+                for k in 0..5 {
+                    let mut v = [pose.x, pose.y, pose.phi, line.alpha, line.r];
+                    let mut w = v;
+                    v[k] += h;
+                    w[k] -= h;
+                    let eval = |s: [f64; 5]| {
+                        observation_model(
+                            Pose2 { x: s[0], y: s[1], phi: s[2] },
+                            Line { alpha: s[3], r: s[4] },
+                            observed,
+                            noise,
+                        )
+                        .innovation
+                    };
+                    let (up, down) = (eval(v), eval(w));
+                    let numeric =
+                        Vector2::new(crate::geometry::wrap_angle(up[0] - down[0]), up[1] - down[1]) / (2.0 * h);
+                    // ν = z − h(x): ∂ν/∂x = −H.
+                    let analytic =
+                        if k < 3 { -m.h_pose.column(k).into_owned() } else { -m.h_line.column(k - 3).into_owned() };
+                    assert!((numeric - analytic).norm() < 1e-5, "state {k}: numeric {numeric:?} analytic {analytic:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn invalid_observations_are_rejected_not_fused() {
+        let mut slam = Slam::new(SlamConfig::default());
+        let bad = LineObservation {
+            line: Line { alpha: f64::NAN, r: 1.0 },
+            covariance: Matrix2::identity(),
+            endpoints: [Point2::new(1.0, 0.0), Point2::new(1.0, 1.0)],
+            num_points: 10,
+        };
+        let report = slam.update(&Extraction { segments: vec![bad], ..Extraction::default() });
+        assert_eq!(report.observations[0].rejected, Some(RejectReason::InvalidObservation));
+        assert!(slam.lines().is_empty());
+    }
+}

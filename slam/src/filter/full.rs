@@ -1,0 +1,285 @@
+//! The full EKF over the stochastic map (Smith, Self & Cheeseman 1990; Castellanos & Tardós
+//! 1999): one state vector x = (robot pose, line₁, …, lineₙ) with its full covariance P, so the
+//! robot–line and line–line correlations are kept. Measurement updates exploit the sparsity of H
+//! (only the robot block and one line block are non-zero per observation): U = P Hᵀ is formed
+//! column pair by column pair from five columns of P, and P is updated with one symmetric
+//! rank-2m product P ← P − V Vᵀ with V = U L⁻ᵀ (S = L Lᵀ), never with dense K H P products.
+
+use super::{observation_model, Estimator, NotPositiveDefinite, Pairing};
+use crate::geometry::{wrap_angle, Line, Pose2};
+use crate::map::line_difference;
+use nalgebra::{DMatrix, DVector, Matrix2, Matrix2x3, Matrix3, Matrix3x2, Vector2};
+
+/// Index of the first state component of line `slot`.
+const fn line_index(slot: usize) -> usize {
+    3 + 2 * slot
+}
+
+/// One two-row block of a stacked measurement: non-zero Jacobian blocks, innovation, noise.
+#[derive(Debug, Clone)]
+struct SparseRows {
+    pose: Option<Matrix2x3<f64>>,
+    lines: Vec<(usize, Matrix2<f64>)>,
+    innovation: Vector2<f64>,
+    noise: Matrix2<f64>,
+}
+
+/// Full-covariance EKF state.
+#[derive(Debug, Clone)]
+pub(crate) struct FullEkf {
+    x: DVector<f64>,
+    p: DMatrix<f64>,
+}
+
+impl FullEkf {
+    /// Robot at the map origin, exactly known; no lines.
+    pub fn new() -> Self {
+        FullEkf { x: DVector::zeros(3), p: DMatrix::zeros(3, 3) }
+    }
+
+    /// Batch EKF update with stacked sparse measurement rows (Bar-Shalom, Li & Kirubarajan 2001,
+    /// eq. 5.2.3-5.2.4 in square-root form): S = H P Hᵀ + R = L Lᵀ, V = P Hᵀ L⁻ᵀ,
+    /// x ← x + V L⁻¹ ν, P ← P − V Vᵀ, then explicit symmetrisation.
+    fn update_rows(&mut self, rows: &[SparseRows]) -> Result<(), NotPositiveDefinite> {
+        if rows.is_empty() {
+            return Ok(());
+        }
+        let n = self.p.nrows();
+        let d = 2 * rows.len();
+        // U = P Hᵀ, built from the non-zero column blocks of H only.
+        let mut u = DMatrix::<f64>::zeros(n, d);
+        for (a, row) in rows.iter().enumerate() {
+            let mut ua = u.columns_mut(2 * a, 2);
+            if let Some(hp) = row.pose {
+                ua.gemm(1.0, &self.p.columns(0, 3), &hp.transpose(), 1.0);
+            }
+            for (slot, hl) in &row.lines {
+                ua.gemm(1.0, &self.p.columns(line_index(*slot), 2), &hl.transpose(), 1.0);
+            }
+        }
+        // S = H U + R, again from the non-zero blocks.
+        let mut s = DMatrix::<f64>::zeros(d, d);
+        let mut nu = DVector::<f64>::zeros(d);
+        for (a, row) in rows.iter().enumerate() {
+            nu.fixed_rows_mut::<2>(2 * a).copy_from(&row.innovation);
+            for b in 0..rows.len() {
+                let mut block = Matrix2::zeros();
+                if let Some(hp) = row.pose {
+                    block += hp * u.fixed_view::<3, 2>(0, 2 * b);
+                }
+                for (slot, hl) in &row.lines {
+                    block += hl * u.fixed_view::<2, 2>(line_index(*slot), 2 * b);
+                }
+                if a == b {
+                    block += row.noise;
+                }
+                s.fixed_view_mut::<2, 2>(2 * a, 2 * b).copy_from(&block);
+            }
+        }
+        let s = (&s + s.transpose()) * 0.5;
+        let chol = s.cholesky().ok_or(NotPositiveDefinite)?;
+        let l = chol.l();
+        let vt = l.solve_lower_triangular(&u.transpose()).ok_or(NotPositiveDefinite)?;
+        let w = l.solve_lower_triangular(&nu).ok_or(NotPositiveDefinite)?;
+        self.x.gemv_tr(1.0, &vt, &w, 1.0);
+        let v = vt.transpose();
+        self.p.gemm(-1.0, &v, &vt, 1.0);
+        symmetrise(&mut self.p);
+        self.normalise_state();
+        Ok(())
+    }
+
+    /// Wraps every angle and flips lines whose r became negative to (α + π, −r), with the sign
+    /// of the r row and column of P (the Jacobian of the flip is diag(1, −1)).
+    fn normalise_state(&mut self) {
+        self.x[2] = wrap_angle(self.x[2]);
+        for slot in 0..self.num_lines() {
+            let i = line_index(slot);
+            if self.x[i + 1] < 0.0 {
+                self.x[i] += std::f64::consts::PI;
+                self.x[i + 1] = -self.x[i + 1];
+                self.p.row_mut(i + 1).neg_mut();
+                self.p.column_mut(i + 1).neg_mut();
+            }
+            self.x[i] = wrap_angle(self.x[i]);
+        }
+    }
+}
+
+/// Makes P exactly symmetric, P ← (P + Pᵀ)/2, walking 32×32 tiles to stay in cache.
+fn symmetrise(p: &mut DMatrix<f64>) {
+    const TILE: usize = 32;
+    let n = p.nrows();
+    for jt in (0..n).step_by(TILE) {
+        for it in (jt..n).step_by(TILE) {
+            for j in jt..(jt + TILE).min(n) {
+                let start = if it == jt { j + 1 } else { it };
+                for i in start..(it + TILE).min(n) {
+                    let m = 0.5 * (p[(i, j)] + p[(j, i)]);
+                    p[(i, j)] = m;
+                    p[(j, i)] = m;
+                }
+            }
+        }
+    }
+}
+
+impl Estimator for FullEkf {
+    fn clone_box(&self) -> Box<dyn Estimator> {
+        Box::new(self.clone())
+    }
+
+    /// Prediction through the ⊕ Jacobians (Smith, Self & Cheeseman 1990, eq. 6):
+    /// P_rr ← J₁ P_rr J₁ᵀ + J₂ Q J₂ᵀ, P_rL ← J₁ P_rL; the lines do not move.
+    fn predict(&mut self, delta: Pose2, q: &Matrix3<f64>) {
+        let pose = self.pose();
+        let (j1, j2) = pose.compose_jacobians(delta);
+        let moved = pose.compose(delta);
+        self.x[0] = moved.x;
+        self.x[1] = moved.y;
+        self.x[2] = moved.phi;
+        let p_rr: Matrix3<f64> = self.p.fixed_view::<3, 3>(0, 0).into_owned();
+        let p_rr = j1 * p_rr * j1.transpose() + j2 * q * j2.transpose();
+        let p_rr = (p_rr + p_rr.transpose()) * 0.5;
+        self.p.fixed_view_mut::<3, 3>(0, 0).copy_from(&p_rr);
+        let n = self.p.nrows();
+        if n > 3 {
+            let cross = j1 * self.p.view((0, 3), (3, n - 3));
+            self.p.view_mut((0, 3), (3, n - 3)).copy_from(&cross);
+            self.p.view_mut((3, 0), (n - 3, 3)).copy_from(&cross.transpose());
+        }
+    }
+
+    fn pose(&self) -> Pose2 {
+        Pose2::new(self.x[0], self.x[1], self.x[2])
+    }
+
+    fn pose_covariance(&self) -> Matrix3<f64> {
+        self.p.fixed_view::<3, 3>(0, 0).into_owned()
+    }
+
+    fn num_lines(&self) -> usize {
+        (self.x.len() - 3) / 2
+    }
+
+    fn line(&self, slot: usize) -> Line {
+        let i = line_index(slot);
+        Line { alpha: self.x[i], r: self.x[i + 1] }
+    }
+
+    fn line_covariance(&self, slot: usize) -> Matrix2<f64> {
+        let i = line_index(slot);
+        self.p.fixed_view::<2, 2>(i, i).into_owned()
+    }
+
+    fn robot_line_covariance(&self, slot: usize) -> Matrix3x2<f64> {
+        self.p.fixed_view::<3, 2>(0, line_index(slot)).into_owned()
+    }
+
+    fn line_line_covariance(&self, a: usize, b: usize) -> Matrix2<f64> {
+        self.p.fixed_view::<2, 2>(line_index(a), line_index(b)).into_owned()
+    }
+
+    fn update(&mut self, pairings: &[Pairing]) -> Result<(), NotPositiveDefinite> {
+        let pose = self.pose();
+        let rows: Vec<SparseRows> = pairings
+            .iter()
+            .map(|pair| {
+                let m = observation_model(pose, self.line(pair.slot), pair.observed, pair.noise);
+                SparseRows {
+                    pose: Some(m.h_pose),
+                    lines: vec![(pair.slot, m.h_line)],
+                    innovation: m.innovation,
+                    noise: m.noise,
+                }
+            })
+            .collect();
+        self.update_rows(&rows)
+    }
+
+    /// State augmentation (Castellanos & Tardós 1999, ch. 5): the new line g(x_r, z) = z
+    /// moved into the map frame, with P_nn = G_r P_rr G_rᵀ + G_z R G_zᵀ and P_n· = G_r P_r·.
+    fn add_lines(&mut self, observations: &[(Line, Matrix2<f64>)]) {
+        if observations.is_empty() {
+            return;
+        }
+        let pose = self.pose();
+        let n = self.p.nrows();
+        let k = observations.len();
+        let p_r_all: DMatrix<f64> = self.p.rows(0, 3).into_owned();
+        let p_rr = self.pose_covariance();
+        let new: Vec<(Line, Matrix2x3<f64>, Matrix2<f64>)> = observations
+            .iter()
+            .map(|(line, noise)| {
+                let (in_map, jac) = line.to_parent(pose);
+                let own = jac.wrt_line * noise * jac.wrt_line.transpose();
+                (in_map, jac.wrt_pose, own)
+            })
+            .collect();
+        let old = std::mem::replace(&mut self.p, DMatrix::zeros(0, 0));
+        self.p = old.resize(n + 2 * k, n + 2 * k, 0.0);
+        let old_x = std::mem::replace(&mut self.x, DVector::zeros(0));
+        self.x = old_x.resize_vertically(n + 2 * k, 0.0);
+        for (a, (line, g_r, own)) in new.iter().enumerate() {
+            let ia = n + 2 * a;
+            self.x[ia] = line.alpha;
+            self.x[ia + 1] = line.r;
+            let cross = g_r * &p_r_all; // 2×n
+            self.p.view_mut((ia, 0), (2, n)).copy_from(&cross);
+            self.p.view_mut((0, ia), (n, 2)).copy_from(&cross.transpose());
+            for (b, (_, g_rb, _)) in new.iter().enumerate().take(a + 1) {
+                let ib = n + 2 * b;
+                let mut block = g_r * p_rr * g_rb.transpose();
+                if a == b {
+                    block += own;
+                    block = (block + block.transpose()) * 0.5;
+                }
+                self.p.fixed_view_mut::<2, 2>(ia, ib).copy_from(&block);
+                self.p.fixed_view_mut::<2, 2>(ib, ia).copy_from(&block.transpose());
+            }
+        }
+    }
+
+    fn remove_line(&mut self, slot: usize) {
+        let i = line_index(slot);
+        let p = std::mem::replace(&mut self.p, DMatrix::zeros(0, 0));
+        self.p = p.remove_rows(i, 2).remove_columns(i, 2);
+        let x = std::mem::replace(&mut self.x, DVector::zeros(0));
+        self.x = x.remove_rows(i, 2);
+    }
+
+    /// Merging as a perfect constraint l_keep − l_drop = 0 (a measurement with H = [I, −F] and
+    /// negligible noise, F the flip Jacobian when the two are stored with opposite normals),
+    /// which moves every correlated estimate correctly; then `drop` leaves the state.
+    fn merge_lines(&mut self, keep: usize, drop: usize) -> Result<(), NotPositiveDefinite> {
+        let (difference, flipped) = line_difference(self.line(keep), self.line(drop));
+        let f = if flipped { Matrix2::new(-1.0, 0.0, 0.0, 1.0) } else { -Matrix2::identity() };
+        let row = SparseRows {
+            pose: None,
+            lines: vec![(keep, Matrix2::identity()), (drop, f)],
+            innovation: -difference,
+            noise: Matrix2::identity() * 1e-10,
+        };
+        self.update_rows(&[row])?;
+        self.remove_line(drop);
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flipped_merge_jacobian_is_minus_flip() {
+        // d = l_keep − flip(l_drop) with flip(α, r) = (α + π, −r): ∂d/∂l_drop = −diag(1, −1).
+        let keep = Line::new(0.2, 0.01);
+        let drop = Line::new(0.2 + std::f64::consts::PI, 0.03);
+        let (d0, flipped) = line_difference(keep, drop);
+        assert!(flipped);
+        let h = 1e-7;
+        let bumped = Line { alpha: drop.alpha, r: drop.r + h };
+        let (d1, _) = line_difference(keep, bumped);
+        assert!(((d1 - d0) / h - Vector2::new(0.0, 1.0)).norm() < 1e-6);
+    }
+}
