@@ -283,3 +283,63 @@ mod tests {
         assert!(((d1 - d0) / h - Vector2::new(0.0, 1.0)).norm() < 1e-6);
     }
 }
+
+#[cfg(test)]
+mod covariance_tests {
+    use super::*;
+
+    fn min_eigenvalue(p: &DMatrix<f64>) -> f64 {
+        p.clone().symmetric_eigen().eigenvalues.min()
+    }
+
+    /// Predictions, augmentations, updates, merges and removals keep P exactly symmetric and
+    /// positive semi-definite, and the update shrinks the observed uncertainty.
+    #[test]
+    fn covariance_stays_symmetric_psd_through_every_operation() {
+        let mut ekf = FullEkf::new();
+        let q = Matrix3::from_diagonal(&nalgebra::Vector3::new(1e-3, 5e-4, 2e-4));
+        let r = Matrix2::new(1e-4, 1e-5, 1e-5, 4e-4);
+        let walls = [
+            Line::new(0.0, 3.0),
+            Line::new(1.57, 2.0),
+            Line::new(3.1, 1.0),
+            Line::new(-1.6, 2.5),
+            Line::new(0.8, 0.02), // close to the map origin: r may cross zero
+        ];
+        let mut pose_true = Pose2::IDENTITY;
+        let check = |ekf: &FullEkf, what: &str| {
+            let p = &ekf.p;
+            assert_eq!(p, &p.transpose(), "{what}: P not exactly symmetric");
+            let min = min_eigenvalue(p);
+            assert!(min > -1e-12, "{what}: min eigenvalue {min}");
+        };
+        ekf.add_lines(&walls.map(|w| (w.to_child(pose_true).0, r)));
+        check(&ekf, "augmentation");
+        for step in 0..40 {
+            let delta = Pose2::new(0.1, 0.02, 0.05 * (step as f64).sin());
+            pose_true = pose_true.compose(delta);
+            ekf.predict(delta, &q);
+            check(&ekf, "prediction");
+            let before = ekf.pose_covariance().trace();
+            let pairings: Vec<Pairing> = walls
+                .iter()
+                .enumerate()
+                .map(|(slot, w)| Pairing { slot, observed: w.to_child(pose_true).0, noise: r })
+                .collect();
+            ekf.update(&pairings).unwrap();
+            check(&ekf, "update");
+            assert!(ekf.pose_covariance().trace() <= before + 1e-15);
+        }
+        // A duplicate of wall 1 seen now, then merged into the original.
+        ekf.add_lines(&[(walls[1].to_child(pose_true).0, r)]);
+        let n = ekf.num_lines();
+        ekf.merge_lines(1, n - 1).unwrap();
+        check(&ekf, "merge");
+        assert_eq!(ekf.num_lines(), n - 1);
+        ekf.remove_line(0);
+        check(&ekf, "removal");
+        assert_eq!(ekf.num_lines(), n - 2);
+        let err = ekf.pose().between(pose_true);
+        assert!(err.x.hypot(err.y) < 0.05, "pose error {err:?}");
+    }
+}
