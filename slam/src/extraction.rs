@@ -1,1 +1,689 @@
-//! TODO: being written
+//! Line and segment extraction with covariance from one scan set, in the robot frame. Entry
+//! points: [`Extractor`] (reusable buffers), [`extract`] (one-shot), [`ExtractionConfig`].
+//!
+//! Pipeline, per scan set:
+//! 1. **Merge.** Every valid reading of every scan (no return, NaN, ±inf, and ranges outside
+//!    `[range_min, range_max]` are dropped, as [`crate::sensor::LaserScan::valid_range`] does)
+//!    becomes a robot-frame point that remembers its own beam direction and range. The scans are
+//!    merged into one sequence ordered by bearing around the robot origin, keeping each scan's
+//!    own beam order. When the scans together cover the full circle the sequence is cyclic: the
+//!    last point is followed by the first, so the wall behind the robot, where the sequence
+//!    starts, is not cut in two.
+//! 2. **Breakpoints** (G. A. Borges, M.-J. Aldon, *Line extraction in 2D range images for mobile
+//!    robotics*, J. Intell. Robot. Syst. 40, 2004, eq. 14): consecutive points pₙ₋₁, pₙ are in
+//!    different clusters when ‖pₙ − pₙ₋₁‖ > ρₙ₋₁·sin Δφ / sin(λ − Δφ) + k·σ_ρ, Δφ being the angle
+//!    between them seen from pₙ₋₁'s sensor (a multiple of the beam step when beams in between are
+//!    invalid; Δφ ≥ λ always breaks).
+//! 3. **Split** each cluster by iterative end-point fit (split-and-merge, Pavlidis & Horowitz 1974)
+//!    at the point farthest from the chord while it is farther than `split_distance`. The split
+//!    point is given to the side whose chord it lies closer to: no point is thrown away.
+//! 4. **Fit** each piece by weighted least squares in polar form with its (α, r) covariance
+//!    propagated from every point's own radial/bearing covariance (see `fit`), then **merge**
+//!    adjacent pieces of a cluster whose lines pass the χ² collinearity test (2 dof).
+//! 5. Keep segments with at least `min_points` points and `min_length` metres between their
+//!    endpoints (first and last point projected on the line); record **corners** between
+//!    consecutive segments whose endpoints are close and whose lines intersect near both.
+
+mod fit;
+mod order;
+
+use crate::features::{Corner, Extraction, LineObservation};
+use crate::geometry::Line;
+use crate::sensor::ScanSet;
+use fit::{collinearity_chi2, fit_line, LineFit, ScanPoint};
+use nalgebra::{Matrix2, Point2};
+use order::{merge_runs, pseudo_angle, push_runs, SetGeometry};
+
+/// Parameters of the extractor. The defaults suit two SICK LMS200s (σ_ρ ≈ 10 mm, 0.5°–2°) and
+/// the 1° CARMEN logs of indoor robots.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExtractionConfig {
+    /// Borges & Aldon λ: the most grazing beam-to-surface angle at which consecutive points of
+    /// one surface still belong together, radians. Default 10°.
+    pub breakpoint_lambda: f64,
+    /// Multiple of σ_ρ added to the adaptive breakpoint distance. Default 3.
+    pub breakpoint_sigma_factor: f64,
+    /// Split a piece when a point lies farther than this from its chord, metres. Default 0.05 m:
+    /// above the ±20 mm worst-case range error at both chord ends plus the point's own.
+    pub split_distance: f64,
+    /// Fewest points for a segment. Default 5.
+    pub min_points: usize,
+    /// Shortest segment kept, metres (endpoint to endpoint). Default 0.25 m, so that a 0.30 m wall
+    /// survives the endpoints falling inside its ends.
+    pub min_length: f64,
+    /// χ² gate (2 dof) on (α, r) for merging adjacent collinear pieces. Default 9.21 (99 %).
+    pub merge_chi2: f64,
+    /// A segment's first or last point farther from its line than this many σ (the point's own
+    /// σ along the normal) is trimmed (at most two per end) and may join the neighbouring
+    /// segment instead. Default 3.
+    pub trim_sigma: f64,
+    /// Two consecutive segments meet at a corner when the end of the first and the start of the
+    /// second are within this distance of each other and of their lines' intersection, metres.
+    /// Default 0.30 m (a 2° beam step at 6 m, seen at 45°, is 0.30 m).
+    pub corner_distance: f64,
+    /// Least angle between two lines for their intersection to count as a corner, radians.
+    /// Default 20°.
+    pub corner_min_angle: f64,
+}
+
+impl Default for ExtractionConfig {
+    fn default() -> Self {
+        ExtractionConfig {
+            breakpoint_lambda: 10f64.to_radians(),
+            breakpoint_sigma_factor: 3.0,
+            split_distance: 0.05,
+            min_points: 5,
+            min_length: 0.25,
+            merge_chi2: 9.21,
+            trim_sigma: 3.0,
+            corner_distance: 0.30,
+            corner_min_angle: 20f64.to_radians(),
+        }
+    }
+}
+
+/// One piece of the point sequence: half-open point range and its fit (`None` when the points do
+/// not define a line).
+#[derive(Debug, Clone, Copy)]
+struct Piece {
+    lo: usize,
+    hi: usize,
+    fit: Option<LineFit>,
+    /// The range changed since `fit` was computed.
+    stale: bool,
+}
+
+/// Most points [`Extractor`] trims from each end of a segment as outliers.
+const MAX_TRIM: usize = 2;
+
+/// Per-scan noise, looked up by [`ScanPoint::scan`].
+#[derive(Debug, Clone, Copy, Default)]
+struct ScanNoise {
+    sigma_range: f64,
+}
+
+/// The extractor: configuration plus every buffer it needs, reused from call to call, so that
+/// after the first scan set of a given size no call allocates except for the returned
+/// [`Extraction`] (use [`Extractor::extract_into`] to reuse that as well).
+#[derive(Debug, Clone)]
+pub struct Extractor {
+    config: ExtractionConfig,
+    geometry: SetGeometry,
+    noise: Vec<ScanNoise>,
+    /// Points per scan in sweep order, before merging, with their pseudo-angle keys.
+    raw: Vec<ScanPoint>,
+    keys: Vec<f64>,
+    runs: Vec<(usize, usize)>,
+    /// The merged, bearing-ordered sequence (rotated to start at a breakpoint when cyclic).
+    points: Vec<ScanPoint>,
+    /// `breaks[i]`: a breakpoint between point i − 1 (cyclically) and point i.
+    breaks: Vec<bool>,
+    stack: Vec<(usize, usize)>,
+    pieces: Vec<Piece>,
+    /// Point ranges of the segments written out.
+    kept: Vec<(usize, usize)>,
+}
+
+impl Default for Extractor {
+    fn default() -> Self {
+        Extractor::new(ExtractionConfig::default())
+    }
+}
+
+/// Extracts segments from `scans` with a throw-away [`Extractor`]. Prefer an [`Extractor`] kept
+/// across calls in a loop.
+#[must_use]
+pub fn extract(scans: &ScanSet, config: &ExtractionConfig) -> Extraction {
+    Extractor::new(*config).extract(scans)
+}
+
+impl Extractor {
+    /// An extractor with `config`. Nonsensical values are clamped: `min_points` to at least 2,
+    /// negative distances and gates to 0.
+    #[must_use]
+    pub fn new(config: ExtractionConfig) -> Self {
+        let mut config = config;
+        config.min_points = config.min_points.max(2);
+        for v in [
+            &mut config.breakpoint_sigma_factor,
+            &mut config.split_distance,
+            &mut config.min_length,
+            &mut config.merge_chi2,
+            &mut config.trim_sigma,
+            &mut config.corner_distance,
+            &mut config.corner_min_angle,
+        ] {
+            if v.is_nan() || *v < 0.0 {
+                *v = 0.0;
+            }
+        }
+        let lambda = config.breakpoint_lambda;
+        if lambda.is_nan() || lambda <= 0.0 || lambda >= std::f64::consts::FRAC_PI_2 {
+            config.breakpoint_lambda = ExtractionConfig::default().breakpoint_lambda;
+        }
+        Extractor {
+            config,
+            geometry: SetGeometry::default(),
+            noise: Vec::new(),
+            raw: Vec::new(),
+            keys: Vec::new(),
+            runs: Vec::new(),
+            points: Vec::new(),
+            breaks: Vec::new(),
+            stack: Vec::new(),
+            pieces: Vec::new(),
+            kept: Vec::new(),
+        }
+    }
+
+    /// The configuration in use (after clamping).
+    #[must_use]
+    pub fn config(&self) -> &ExtractionConfig {
+        &self.config
+    }
+
+    /// Extracts segments, corners and points from `scans`, everything in the robot frame.
+    #[must_use]
+    pub fn extract(&mut self, scans: &ScanSet) -> Extraction {
+        let mut out = Extraction::default();
+        self.extract_into(scans, &mut out);
+        out
+    }
+
+    /// As [`Extractor::extract`], writing into `out` (cleared first) so that its buffers are
+    /// reused.
+    pub fn extract_into(&mut self, scans: &ScanSet, out: &mut Extraction) {
+        out.segments.clear();
+        out.corners.clear();
+        out.points.clear();
+        out.point_segment.clear();
+        self.collect_points(scans);
+        let n = self.points.len();
+        if n == 0 {
+            return;
+        }
+        let cyclic = self.geometry.cyclic && n >= 3;
+        self.find_breaks(cyclic);
+
+        self.pieces.clear();
+        if cyclic && !self.breaks.iter().any(|&b| b) {
+            self.extract_closed_loop();
+        } else {
+            if cyclic {
+                // Start the sequence at a breakpoint so that every cluster is a plain range.
+                let first_break = self.breaks.iter().position(|&b| b).unwrap_or(0);
+                self.points.rotate_left(first_break);
+                self.breaks.rotate_left(first_break);
+            }
+            self.breaks[0] = true;
+            let mut start = 0;
+            for i in 1..=n {
+                if i == n || self.breaks[i] {
+                    self.process_cluster(start, i, None);
+                    start = i;
+                }
+            }
+        }
+        self.write_output(cyclic, out);
+    }
+
+    /// Step 1: valid readings to robot-frame points, merged in bearing order.
+    fn collect_points(&mut self, scans: &ScanSet) {
+        self.geometry.update(scans, self.config.breakpoint_lambda);
+        self.noise.clear();
+        self.raw.clear();
+        self.keys.clear();
+        self.runs.clear();
+        self.points.clear();
+        let (rc, rs) = self.geometry.seam_rotation;
+        for (index, (scan, geometry)) in scans.scans.iter().zip(&self.geometry.scans).enumerate() {
+            let sigma_range = if scan.sigma_range.is_finite() { scan.sigma_range.abs() } else { 0.0 };
+            let sigma_bearing = if scan.sigma_bearing.is_finite() { scan.sigma_bearing.abs() } else { 0.0 };
+            self.noise.push(ScanNoise { sigma_range });
+            if !geometry.usable {
+                continue;
+            }
+            let var_radial = sigma_range * sigma_range;
+            let var_bearing = sigma_bearing * sigma_bearing;
+            let (ox, oy) = geometry.origin;
+            let (range_min, range_max) = (scan.range_min, scan.range_max);
+            let run_start = self.raw.len();
+            let mut push = |beam: usize, reading: Option<f64>| {
+                let Some(range) = reading else { return };
+                // NaN fails both comparisons; ±inf fails one of them.
+                if !(range >= range_min && range <= range_max && range.is_finite()) {
+                    return;
+                }
+                let (c, s) = geometry.directions[beam];
+                let (x, y) = (ox + range * c, oy + range * s);
+                self.raw.push(ScanPoint {
+                    x,
+                    y,
+                    ux: c,
+                    uy: s,
+                    range,
+                    var_radial,
+                    var_tangential: range * range * var_bearing,
+                    scan: index as u32,
+                    beam: beam as u32,
+                });
+                self.keys.push(pseudo_angle(rc * x + rs * y, rc * y - rs * x));
+            };
+            if scan.angle_increment > 0.0 {
+                for (beam, &reading) in scan.ranges.iter().enumerate() {
+                    push(beam, reading);
+                }
+            } else {
+                for (beam, &reading) in scan.ranges.iter().enumerate().rev() {
+                    push(beam, reading);
+                }
+            }
+            push_runs(&self.keys, run_start, self.raw.len(), &mut self.runs);
+        }
+        merge_runs(&self.raw, &self.keys, &mut self.runs, &mut self.points);
+    }
+
+    /// Step 2: the adaptive breakpoint test between every consecutive pair (and the wrap pair
+    /// when cyclic).
+    fn find_breaks(&mut self, cyclic: bool) {
+        let n = self.points.len();
+        self.breaks.clear();
+        self.breaks.resize(n, true);
+        for i in 1..n {
+            self.breaks[i] = self.is_break(&self.points[i - 1], &self.points[i]);
+        }
+        if cyclic {
+            self.breaks[0] = self.is_break(&self.points[n - 1], &self.points[0]);
+        }
+    }
+
+    /// Borges & Aldon (2004) adaptive breakpoint test between consecutive points `a` → `b`.
+    #[inline]
+    fn is_break(&self, a: &ScanPoint, b: &ScanPoint) -> bool {
+        let (dx, dy) = (b.x - a.x, b.y - a.y);
+        let dist2 = dx * dx + dy * dy;
+        let geometry = &self.geometry.scans[a.scan as usize];
+        let lambda = self.config.breakpoint_lambda;
+        let (factor, baseline) = if a.scan == b.scan {
+            let gap = a.beam.abs_diff(b.beam) as usize;
+            match geometry.break_factor.get(gap) {
+                Some(&f) => (f, 0.0),
+                None => return true,
+            }
+        } else {
+            // Different scanners: Δφ is the angle between the two beam directions, and the
+            // baseline between the sensors (across a's beam) adds what a surface inclined at λ
+            // to the beams stretches it to, baseline / sin λ. Where the front and rear LMS200
+            // meet at ±90° the beams are parallel and 0.24 m apart.
+            let dphi = (a.ux * b.uy - a.uy * b.ux).abs().atan2(a.ux * b.ux + a.uy * b.uy);
+            if dphi >= lambda {
+                return true;
+            }
+            let (ox, oy) = geometry.origin;
+            let (px, py) = self.geometry.scans[b.scan as usize].origin;
+            let across = ((px - ox) * a.uy - (py - oy) * a.ux).abs();
+            (dphi.sin() / (lambda - dphi).sin(), across / lambda.sin())
+        };
+        let sigma = self.noise[a.scan as usize].sigma_range.max(self.noise[b.scan as usize].sigma_range);
+        let d_max = a.range * factor + baseline + self.config.breakpoint_sigma_factor * sigma;
+        dist2 > d_max * d_max
+    }
+
+    /// A cyclic sequence without any breakpoint (a room seen whole, nothing in the way): cut it
+    /// at the point farthest from the first one (an extreme point of the contour, in practice a
+    /// corner) and again at the point farthest from that, then split and merge as usual. If the
+    /// last and first pieces still turn out collinear (the cut fell inside a wall), rotate to the
+    /// start of the last piece and do it once more.
+    fn extract_closed_loop(&mut self) {
+        let n = self.points.len();
+        let far = farthest_from(&self.points, 0);
+        self.points.rotate_left(far);
+        let (mut rotated_to_merge, mut rotated_corner) = (false, false);
+        loop {
+            self.pieces.clear();
+            let opposite = farthest_from(&self.points, 0);
+            let split = (opposite > 0 && opposite < n - 1).then_some(opposite);
+            self.process_cluster(0, n, split);
+            let (Some(first), Some(last)) = (self.pieces.first(), self.pieces.last()) else {
+                break;
+            };
+            let (Some(a), Some(b)) = (first.fit, last.fit) else {
+                break;
+            };
+            if self.pieces.len() < 2 {
+                break;
+            }
+            if !rotated_to_merge && collinearity_chi2(&a, &b) <= self.config.merge_chi2 {
+                rotated_to_merge = true;
+                self.points.rotate_left(last.lo);
+                continue;
+            }
+            // The cut point is shared by the last and the first piece, as a split point would
+            // be: move it to the end when it lies closer to the last piece's line.
+            let p = &self.points[0];
+            let to_first = (a.nx * p.x + a.ny * p.y - a.r).abs();
+            let to_last = (b.nx * p.x + b.ny * p.y - b.r).abs();
+            if !rotated_corner && to_last < to_first {
+                rotated_corner = true;
+                self.points.rotate_left(1);
+                continue;
+            }
+            break;
+        }
+    }
+
+    /// Steps 3–4 on the cluster `[lo, hi)`: split, fit, merge; pieces appended to `self.pieces`.
+    fn process_cluster(&mut self, lo: usize, hi: usize, initial_split: Option<usize>) {
+        if hi - lo < self.config.min_points {
+            return;
+        }
+        let last = hi - 1;
+        self.stack.clear();
+        match initial_split {
+            Some(m) if m > lo && m < last => {
+                let (left, right) = divide(&self.points, lo, m, last, self.config.split_distance);
+                self.stack.push(right);
+                self.stack.push(left);
+            }
+            _ => self.stack.push((lo, last)),
+        }
+        // Iterative end-point fit on inclusive spans, leftmost first so that pieces come out in
+        // order. The split point goes to the side it fits better, so spans stay disjoint.
+        let first_piece = self.pieces.len();
+        while let Some((s, e)) = self.stack.pop() {
+            if e - s >= 2 {
+                if let Some(k) = split_point(&self.points, s, e, self.config.split_distance) {
+                    let (left, right) = divide(&self.points, s, k, e, self.config.split_distance);
+                    self.stack.push(right);
+                    self.stack.push(left);
+                    continue;
+                }
+            }
+            let fit = fit_line(&self.points[s..=e]);
+            self.pieces.push(Piece { lo: s, hi: e + 1, fit, stale: false });
+        }
+
+        self.adjust_boundaries(first_piece);
+
+        // Merge adjacent collinear pieces (χ², 2 dof), greedily from the left. Only pieces that
+        // stand for a line take part: a two-point fit is consistent with almost any line.
+        let min_line = self.config.min_points.max(3);
+        let mut write = first_piece;
+        for read in first_piece + 1..self.pieces.len() {
+            let (current, next) = (self.pieces[write], self.pieces[read]);
+            let lines = current.hi - current.lo >= min_line && next.hi - next.lo >= min_line;
+            let merged = match (current.fit, next.fit) {
+                (Some(a), Some(b)) if lines && collinearity_chi2(&a, &b) <= self.config.merge_chi2 => {
+                    fit_line(&self.points[current.lo..next.hi]).map(|fit| Piece {
+                        lo: current.lo,
+                        hi: next.hi,
+                        fit: Some(fit),
+                        stale: false,
+                    })
+                }
+                _ => None,
+            };
+            match merged {
+                Some(piece) => self.pieces[write] = piece,
+                None => {
+                    write += 1;
+                    self.pieces[write] = next;
+                }
+            }
+        }
+        self.pieces.truncate(write + 1);
+        self.trim_ends(first_piece, lo, hi);
+    }
+
+    /// Moves the points next to each boundary between adjacent pieces (from `first` on) to the
+    /// side whose fitted line they lie closer to, when within `split_distance` of it; a piece
+    /// too small to stand for a line counts as infinitely far. This hands the odd points left
+    /// between split points (a corner sample, a two-point piece) to the walls they belong to
+    /// instead of losing them. Changed pieces are refitted; emptied ones removed.
+    fn adjust_boundaries(&mut self, first: usize) {
+        let threshold = self.config.split_distance;
+        let min_line = self.config.min_points.max(3);
+        let usable = |piece: &Piece| piece.fit.filter(|_| piece.hi - piece.lo >= min_line);
+        let distance =
+            |fit: Option<LineFit>, p: &ScanPoint| fit.map_or(f64::INFINITY, |f| (f.nx * p.x + f.ny * p.y - f.r).abs());
+        let mut changed = false;
+        for j in first..self.pieces.len().saturating_sub(1) {
+            let (left, right) = (self.pieces[j], self.pieces[j + 1]);
+            let (left_fit, right_fit) = (usable(&left), usable(&right));
+            let mut boundary = right.lo;
+            // The right piece's first points to the left line...
+            while left_fit.is_some() && boundary < right.hi {
+                let p = &self.points[boundary];
+                let to_left = distance(left_fit, p);
+                if to_left > threshold || to_left >= distance(right_fit, p) {
+                    break;
+                }
+                boundary += 1;
+            }
+            // ...or the left piece's last points to the right line.
+            if boundary == right.lo {
+                while right_fit.is_some() && boundary > left.lo {
+                    let p = &self.points[boundary - 1];
+                    let to_right = distance(right_fit, p);
+                    if to_right > threshold || to_right >= distance(left_fit, p) {
+                        break;
+                    }
+                    boundary -= 1;
+                }
+            }
+            if boundary != right.lo {
+                self.pieces[j].hi = boundary;
+                self.pieces[j + 1].lo = boundary;
+                self.pieces[j].stale = true;
+                self.pieces[j + 1].stale = true;
+                changed = true;
+            }
+        }
+        if !changed {
+            return;
+        }
+        let mut write = first;
+        for read in first..self.pieces.len() {
+            let mut piece = self.pieces[read];
+            if piece.hi <= piece.lo {
+                continue;
+            }
+            if piece.stale {
+                piece.fit = fit_line(&self.points[piece.lo..piece.hi]);
+                piece.stale = false;
+            }
+            self.pieces[write] = piece;
+            write += 1;
+        }
+        self.pieces.truncate(write);
+    }
+
+    /// Drops up to [`MAX_TRIM`] points from each end of every piece (from `first` on, inside the
+    /// cluster `[lo, hi)`) whose distance to the piece's line exceeds `trim_sigma` times its
+    /// normal σ, then lets every piece take the free points next to it that fit its line. A
+    /// corner sample of the neighbouring wall a few centimetres off the line would otherwise
+    /// bias a line known to a few millimetres.
+    fn trim_ends(&mut self, first: usize, lo: usize, hi: usize) {
+        let gate2 = self.config.trim_sigma * self.config.trim_sigma;
+        let min_line = self.config.min_points.max(3);
+        let fits = |p: &ScanPoint, f: &LineFit| {
+            let d = f.nx * p.x + f.ny * p.y - f.r;
+            d * d <= gate2 * p.normal_variance(f.nx, f.ny)
+        };
+        for j in first..self.pieces.len() {
+            let piece = self.pieces[j];
+            let Some(fit) = piece.fit else { continue };
+            let (mut start, mut end) = (piece.lo, piece.hi);
+            while start < piece.lo + MAX_TRIM && end - start > min_line && !fits(&self.points[start], &fit) {
+                start += 1;
+            }
+            while end + MAX_TRIM > piece.hi && end - start > min_line && !fits(&self.points[end - 1], &fit) {
+                end -= 1;
+            }
+            if (start, end) != (piece.lo, piece.hi) {
+                self.pieces[j] = Piece { lo: start, hi: end, fit: fit_line(&self.points[start..end]), stale: false };
+            }
+        }
+        for j in first..self.pieces.len() {
+            let piece = self.pieces[j];
+            let Some(fit) = piece.fit else { continue };
+            let floor = if j > first { self.pieces[j - 1].hi } else { lo };
+            let ceiling = self.pieces.get(j + 1).map_or(hi, |next| next.lo);
+            let (mut start, mut end) = (piece.lo, piece.hi);
+            while start > floor && fits(&self.points[start - 1], &fit) {
+                start -= 1;
+            }
+            while end < ceiling && fits(&self.points[end], &fit) {
+                end += 1;
+            }
+            if (start, end) != (piece.lo, piece.hi) {
+                self.pieces[j] = Piece { lo: start, hi: end, fit: fit_line(&self.points[start..end]), stale: false };
+            }
+        }
+    }
+
+    /// Step 5: filter pieces into segments, label points, find corners.
+    fn write_output(&mut self, cyclic: bool, out: &mut Extraction) {
+        out.points.extend(self.points.iter().map(|p| Point2::new(p.x, p.y)));
+        out.point_segment.resize(self.points.len(), None);
+        self.kept.clear();
+        for piece in &self.pieces {
+            let Some(fit) = piece.fit else { continue };
+            let count = piece.hi - piece.lo;
+            if count < self.config.min_points {
+                continue;
+            }
+            let (first, last) = (&self.points[piece.lo], &self.points[piece.hi - 1]);
+            let a = fit.project(first.x, first.y);
+            let b = fit.project(last.x, last.y);
+            if (b.0 - a.0).hypot(b.1 - a.1) < self.config.min_length {
+                continue;
+            }
+            let index = out.segments.len();
+            self.kept.push((piece.lo, piece.hi));
+            for label in &mut out.point_segment[piece.lo..piece.hi] {
+                *label = Some(index);
+            }
+            out.segments.push(LineObservation {
+                line: Line::new(fit.alpha, fit.r),
+                covariance: Matrix2::new(fit.cov[0], fit.cov[1], fit.cov[1], fit.cov[2]),
+                endpoints: [Point2::new(a.0, a.1), Point2::new(b.0, b.1)],
+                num_points: count,
+            });
+        }
+        let m = out.segments.len();
+        let pairs = if cyclic && m >= 2 { m } else { m.saturating_sub(1) };
+        for i in 0..pairs {
+            let j = (i + 1) % m;
+            let (end_of_first, start_of_second) = (self.kept[i].1 - 1, self.kept[j].0);
+            // Segments that follow each other in the sequence without a breakpoint may meet
+            // farther apart than `corner_distance` when the beams are far apart there.
+            let n = self.points.len();
+            let gap = (start_of_second + n - end_of_first) % n;
+            let continuous = (1..=gap).all(|k| !self.breaks[(end_of_first + k) % n]);
+            let limit = if gap <= 1 + MAX_TRIM && continuous {
+                let (a, b) = (&self.points[end_of_first], &self.points[start_of_second]);
+                self.config.corner_distance.max(1.5 * (b.x - a.x).hypot(b.y - a.y))
+            } else {
+                self.config.corner_distance
+            };
+            if let Some(point) = self.corner_between(&out.segments[i], &out.segments[j], limit) {
+                out.corners.push(Corner { first: i, second: j, point });
+            }
+        }
+    }
+
+    /// The corner where `first`'s end meets `second`'s start, if they meet: the endpoints within
+    /// `limit` of each other, the lines at least `corner_min_angle` apart, and their intersection
+    /// within `limit` of both endpoints.
+    fn corner_between(&self, first: &LineObservation, second: &LineObservation, limit: f64) -> Option<Point2<f64>> {
+        let (end, start) = (first.endpoints[1], second.endpoints[0]);
+        if (end - start).norm() > limit {
+            return None;
+        }
+        let (n1, n2) = (first.line.normal(), second.line.normal());
+        let det = n1.x * n2.y - n1.y * n2.x; // sin of the angle between the lines
+        if det.abs() < self.config.corner_min_angle.sin() {
+            return None;
+        }
+        let (r1, r2) = (first.line.r, second.line.r);
+        let point = Point2::new((r1 * n2.y - r2 * n1.y) / det, (n1.x * r2 - n2.x * r1) / det);
+        ((point - end).norm() <= limit && (point - start).norm() <= limit).then_some(point)
+    }
+}
+
+/// Splits the inclusive span `[s, e]` at the interior point `k` into two disjoint inclusive
+/// spans. `k` goes to the side whose chord (without `k`) it lies within `threshold` of, the
+/// closer one if both; if neither, to a side too short for a chord (a lone point), else the
+/// closer one.
+fn divide(points: &[ScanPoint], s: usize, k: usize, e: usize, threshold: f64) -> ((usize, usize), (usize, usize)) {
+    let left = if k - 1 > s { chord_distance(points, s, k - 1, k) } else { f64::INFINITY };
+    let right = if e > k + 1 { chord_distance(points, k + 1, e, k) } else { f64::INFINITY };
+    let go_left = match (left <= threshold, right <= threshold) {
+        (true, true) => left <= right,
+        (true, false) => true,
+        (false, true) => false,
+        (false, false) => left.is_infinite() || (right.is_finite() && left <= right),
+    };
+    if go_left {
+        ((s, k), (k + 1, e))
+    } else {
+        ((s, k - 1), (k, e))
+    }
+}
+
+/// Index of the point farthest from point `from`.
+fn farthest_from(points: &[ScanPoint], from: usize) -> usize {
+    let (x0, y0) = (points[from].x, points[from].y);
+    let mut best = (from, 0.0);
+    for (i, p) in points.iter().enumerate() {
+        let d2 = (p.x - x0) * (p.x - x0) + (p.y - y0) * (p.y - y0);
+        if d2 > best.1 {
+            best = (i, d2);
+        }
+    }
+    best.0
+}
+
+/// Distance of point `k` from the line through points `a` and `b` (from point `a` when they
+/// coincide).
+fn chord_distance(points: &[ScanPoint], a: usize, b: usize, k: usize) -> f64 {
+    let (pa, pb, pk) = (&points[a], &points[b], &points[k]);
+    let (dx, dy) = (pb.x - pa.x, pb.y - pa.y);
+    let (qx, qy) = (pk.x - pa.x, pk.y - pa.y);
+    let len = dx.hypot(dy);
+    if len > 1e-12 {
+        (dx * qy - dy * qx).abs() / len
+    } else {
+        qx.hypot(qy)
+    }
+}
+
+/// Iterative end-point fit step on the inclusive span `[s, e]` (e ≥ s + 2): the interior point
+/// farthest from the chord, if farther than `threshold`.
+#[inline]
+fn split_point(points: &[ScanPoint], s: usize, e: usize, threshold: f64) -> Option<usize> {
+    let (ps, pe) = (&points[s], &points[e]);
+    let (dx, dy) = (pe.x - ps.x, pe.y - ps.y);
+    let len2 = dx * dx + dy * dy;
+    let mut best = (0, 0.0);
+    if len2 > 1e-18 {
+        // Compare |cross| against threshold·|chord|: no division or root per point.
+        for (k, p) in points.iter().enumerate().take(e).skip(s + 1) {
+            let cross = (dx * (p.y - ps.y) - dy * (p.x - ps.x)).abs();
+            if cross > best.1 {
+                best = (k, cross);
+            }
+        }
+        (best.1 > threshold * len2.sqrt()).then_some(best.0)
+    } else {
+        // Chord ends coincide: split at the point farthest from them.
+        for (k, p) in points.iter().enumerate().take(e).skip(s + 1) {
+            let d2 = (p.x - ps.x) * (p.x - ps.x) + (p.y - ps.y) * (p.y - ps.y);
+            if d2 > best.1 {
+                best = (k, d2);
+            }
+        }
+        (best.1 > threshold * threshold).then_some(best.0)
+    }
+}
