@@ -42,7 +42,7 @@ pub use laser::{LaserModel, RayScene};
 pub use noise::{rng_from_seed, truncated_gaussian_sigma, SimRng};
 pub use odometry::Odometer;
 pub use robot::{Drive, WheelCommand};
-pub use simulator::{RayCaster, Simulator};
+pub use simulator::{Integration, RayCaster, Simulator};
 pub use svg::render_scan_svg;
 pub use world::{
     BoxObstacle, Circle, PolygonObstacle, Problem, Wall, World, WorldError, MAX_COORDINATE, MIN_EDGE_LENGTH,

@@ -34,6 +34,17 @@ pub enum RayCaster {
     QueryPipeline,
 }
 
+/// When the physics engine integrates the body's motion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Integration {
+    /// Rapier only in scan periods where the body could reach something; elsewhere the exact
+    /// free arc (the default; same result when nothing is touched, much faster).
+    #[default]
+    Auto,
+    /// Rapier in every physics step (for checks and benchmarks).
+    AlwaysPhysics,
+}
+
 /// The simulated robot in its world. Everything random comes from the one seed.
 #[derive(Debug)]
 pub struct Simulator {
@@ -49,6 +60,7 @@ pub struct Simulator {
     /// Ground-truth pose of the robot in the world frame.
     pose_world_robot: Pose2,
     bumper: bool,
+    integration: Integration,
     /// Physics steps that went through rapier (for benchmarks and tests).
     physics_steps: u64,
     ranges: Vec<f64>,
@@ -86,6 +98,7 @@ impl Simulator {
             frames: 0,
             pose_world_robot: start,
             bumper: false,
+            integration: Integration::Auto,
             physics_steps: 0,
             ranges: Vec::with_capacity(config.laser.beam_count),
             config,
@@ -150,6 +163,14 @@ impl Simulator {
     /// Advances one scan period: physics steps, the odometry accumulated since the last frame,
     /// then both scans from the new pose. All timestamps are the simulated time at the end.
     pub fn step(&mut self) -> SensorFrame {
+        let (odometry, bumper) = self.advance();
+        SensorFrame { timestamp: odometry.timestamp, odometry, scans: self.scan_from(self.pose_world_robot), bumper }
+    }
+
+    /// Advances one scan period without scanning: the odometry increment since the last frame
+    /// and whether the body touched anything during the period. [`Simulator::step`] is this
+    /// followed by both scans.
+    pub fn advance(&mut self) -> (OdometryIncrement, bool) {
         let period = self.config.scan_period();
         let n = self.config.substeps();
         let dt = period / n as f64;
@@ -167,7 +188,8 @@ impl Simulator {
             .fold(0.0, f64::max);
         let reach = top_speed * period;
         let centre = Point2::new(self.pose_world_robot.x, self.pose_world_robot.y);
-        let free = self.scene.distance_to(centre) - radius > reach + FREE_MOTION_MARGIN + robot.bumper_distance;
+        let free = self.integration == Integration::Auto
+            && self.scene.distance_to(centre) - radius > reach + FREE_MOTION_MARGIN + robot.bumper_distance;
 
         let mut bumper = false;
         for _ in 0..n {
@@ -195,12 +217,12 @@ impl Simulator {
         self.bumper = bumper;
         self.frames += 1;
         let t = self.time();
-        SensorFrame {
-            timestamp: t,
-            odometry: self.odometer.take(t),
-            scans: self.scan_from(self.pose_world_robot),
-            bumper,
-        }
+        (self.odometer.take(t), bumper)
+    }
+
+    /// Chooses when the physics engine integrates the motion (default [`Integration::Auto`]).
+    pub fn set_integration(&mut self, integration: Integration) {
+        self.integration = integration;
     }
 
     /// Both scans (front, rear) with noise, as if the robot stood at `pose_world` now; the

@@ -5,6 +5,7 @@ mod collisions;
 mod determinism;
 mod laser;
 mod odometry;
+mod svg;
 mod world_files;
 
 use smartrob_sim::World;
