@@ -104,7 +104,21 @@ pub(crate) fn first_self_intersection(poly: &[Point2<f64>]) -> Option<(usize, us
 /// Triangulates a simple polygon given counter-clockwise by ear clipping. Returns index
 /// triples, or `None` if no ear is found (not a simple polygon).
 pub(crate) fn ear_clip(poly: &[Point2<f64>]) -> Option<Vec<[usize; 3]>> {
+    // Vertices on a straight run between their neighbours add no area: drop them first so that
+    // no degenerate triangle is produced.
     let mut idx: Vec<usize> = (0..poly.len()).collect();
+    let mut k = 0;
+    while idx.len() > 3 && k < idx.len() {
+        let m = idx.len();
+        let (a, b, c) = (poly[idx[(k + m - 1) % m]], poly[idx[k]], poly[idx[(k + 1) % m]]);
+        let scale = (b - a).norm() * (c - b).norm();
+        if orient(a, b, c).abs() <= 1e-12 * scale && (b - a).dot(&(c - b)) > 0.0 {
+            idx.remove(k);
+            k = 0;
+        } else {
+            k += 1;
+        }
+    }
     let mut triangles = Vec::with_capacity(poly.len().saturating_sub(2));
     while idx.len() > 3 {
         let m = idx.len();
@@ -193,6 +207,17 @@ mod tests {
         assert_eq!(tris.len(), 4);
         let area: f64 = tris.iter().map(|t| signed_area2(&[l[t[0]], l[t[1]], l[t[2]]]) / 2.0).sum();
         assert!((area - 3.0).abs() < 1e-12, "area {area} m²");
+    }
+
+    #[test]
+    fn ear_clipping_skips_straight_vertices() {
+        let r = [p(0., 0.), p(1., 0.), p(2., 0.), p(2., 1.), p(1., 1.), p(0., 1.)];
+        let tris = ear_clip(&r).expect("simple polygon");
+        assert_eq!(tris.len(), 2);
+        for t in &tris {
+            let a = signed_area2(&[r[t[0]], r[t[1]], r[t[2]]]);
+            assert!(a > 0.5, "degenerate triangle {t:?}");
+        }
     }
 
     #[test]

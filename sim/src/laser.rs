@@ -45,8 +45,15 @@ impl RayScene {
 
     /// Exact range of every beam of a scanner at `pose_world_sensor`: beam `i` at bearing
     /// `angle_min + i·angle_increment`; `f64::INFINITY` where nothing lies within `range_max`.
-    /// Writes into `ranges` (resized to `beam_count`).
+    /// Writes into `ranges` (resized to `beam_count`). Builds the beam fan each call; use
+    /// [`RayScene::cast_fan`] with a kept [`BeamFan`] in loops.
     pub fn cast(&self, pose_world_sensor: Pose2, cfg: &LaserConfig, ranges: &mut Vec<f64>) {
+        self.cast_fan(pose_world_sensor, &BeamFan::new(cfg), ranges);
+    }
+
+    /// [`RayScene::cast`] with a precomputed beam fan.
+    pub fn cast_fan(&self, pose_world_sensor: Pose2, fan: &BeamFan, ranges: &mut Vec<f64>) {
+        let cfg = &fan.cfg;
         let n = cfg.beam_count;
         ranges.clear();
         ranges.resize(n, f64::INFINITY);
@@ -64,10 +71,7 @@ impl RayScene {
         let half_plane =
             fov_lo >= -std::f64::consts::FRAC_PI_2 - 1e-12 && fov_hi <= std::f64::consts::FRAC_PI_2 + 1e-12;
         let inv_inc = 1.0 / cfg.angle_increment;
-        let beam_dir = |i: usize| {
-            let (s, c) = (cfg.angle_min + cfg.angle_increment * i as f64).sin_cos();
-            Vector2::new(c, s)
-        };
+        let beam_dir = |i: usize| fan.dirs[i];
         let beam_range = |lo: f64, hi: f64| -> Option<(usize, usize)> {
             let lo = ((lo - fov_lo) * inv_inc - 1e-9).ceil().max(0.0);
             let hi = ((hi - fov_lo) * inv_inc + 1e-9).floor().min((n - 1) as f64);
@@ -162,6 +166,27 @@ impl RayScene {
                 *r = f64::INFINITY;
             }
         }
+    }
+}
+
+/// The unit directions of a scanner's beams in its own frame, computed once per configuration.
+#[derive(Debug, Clone)]
+pub struct BeamFan {
+    cfg: LaserConfig,
+    dirs: Vec<Vector2<f64>>,
+}
+
+impl BeamFan {
+    /// The fan of `cfg`'s beams.
+    #[must_use]
+    pub fn new(cfg: &LaserConfig) -> Self {
+        let dirs = (0..cfg.beam_count)
+            .map(|i| {
+                let (s, c) = (cfg.angle_min + cfg.angle_increment * i as f64).sin_cos();
+                Vector2::new(c, s)
+            })
+            .collect();
+        BeamFan { cfg: *cfg, dirs }
     }
 }
 

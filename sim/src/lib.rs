@@ -38,7 +38,7 @@ mod svg;
 mod world;
 
 pub use config::{ConfigError, LaserConfig, OdometryConfig, RobotConfig, SimConfig};
-pub use laser::{LaserModel, RayScene};
+pub use laser::{BeamFan, LaserModel, RayScene};
 pub use noise::{rng_from_seed, truncated_gaussian_sigma, SimRng};
 pub use odometry::Odometer;
 pub use robot::{Drive, WheelCommand};

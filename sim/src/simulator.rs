@@ -12,7 +12,7 @@
 //! flag reports the contact. Then both scanners sweep from the final pose.
 
 use crate::config::{ConfigError, SimConfig};
-use crate::laser::{LaserModel, RayScene};
+use crate::laser::{BeamFan, LaserModel, RayScene};
 use crate::noise::{rng_from_seed, SimRng};
 use crate::odometry::Odometer;
 use crate::physics::Physics;
@@ -50,6 +50,7 @@ pub enum Integration {
 pub struct Simulator {
     config: SimConfig,
     scene: RayScene,
+    fan: BeamFan,
     physics: Physics,
     laser: LaserModel,
     odometer: Odometer,
@@ -90,6 +91,7 @@ impl Simulator {
         let start = world.robot_start;
         Ok(Simulator {
             scene: RayScene::new(world),
+            fan: BeamFan::new(&config.laser),
             physics: Physics::new(world, &config.robot, start, dt),
             laser: LaserModel::new(config.laser),
             odometer: Odometer::new(config.odometry, config.robot.wheel_separation),
@@ -234,7 +236,7 @@ impl Simulator {
         let mut scans = Vec::with_capacity(2);
         for robot_from_sensor in [laser.robot_from_front(), laser.robot_from_rear()] {
             let pose_world_sensor = pose_world.compose(robot_from_sensor);
-            self.scene.cast(pose_world_sensor, &laser, &mut self.ranges);
+            self.scene.cast_fan(pose_world_sensor, &self.fan, &mut self.ranges);
             scans.push(self.laser.measure(&self.ranges, robot_from_sensor, t, &mut self.rng));
         }
         ScanSet { timestamp: t, scans }
@@ -248,7 +250,7 @@ impl Simulator {
         match method {
             RayCaster::Segments => {
                 let mut ranges = Vec::with_capacity(laser.beam_count);
-                self.scene.cast(pose_world_sensor, laser, &mut ranges);
+                self.scene.cast_fan(pose_world_sensor, &self.fan, &mut ranges);
                 ranges.into_iter().map(|r| r.is_finite().then_some(r)).collect()
             }
             RayCaster::QueryPipeline => {
