@@ -89,3 +89,50 @@ fn physics_near_walls_follows_the_free_arc_when_untouched() {
         "free arc {da:?}, physics {db:?}"
     );
 }
+
+#[test]
+fn free_arcs_equal_rapier_integration_in_open_space() {
+    // The shortcut (exact arcs when nothing is in reach) must not change the trajectory.
+    let open = rectangle_room(40.0, 40.0, 20.0, 20.0, 0.0);
+    let mut config = SimConfig::default();
+    config.odometry.wheel_noise = 0.0;
+    let mut auto = Simulator::new(&open, config, 1);
+    let mut always = Simulator::new(&open, config, 1);
+    always.set_integration(smartrob_sim::Integration::AlwaysPhysics);
+    for k in 0..60 {
+        let cmd = match k / 20 {
+            0 => WheelCommand { left: 0.6, right: 0.6 },
+            1 => WheelCommand { left: -0.3, right: 0.4 },
+            _ => WheelCommand { left: 0.5, right: 0.2 },
+        };
+        auto.set_command(cmd);
+        always.set_command(cmd);
+        let (fa, fb) = (auto.step(), always.step());
+        assert_eq!(fa.odometry, fb.odometry, "odometry follows the wheels, not the body");
+        let (a, b) = (auto.true_pose(), always.true_pose());
+        assert!(
+            (a.x - b.x).abs() < 1e-4 && (a.y - b.y).abs() < 1e-4 && (a.phi - b.phi).abs() < 1e-4,
+            "frame {k}: free arcs {a:?}, rapier {b:?}"
+        );
+    }
+    assert_eq!(auto.physics_steps(), 0);
+    assert_eq!(always.physics_steps(), 240);
+}
+
+#[test]
+fn simulator_can_move_to_another_thread() {
+    fn assert_send<T: Send>() {}
+    assert_send::<Simulator>();
+}
+
+#[test]
+fn clearance_measures_the_footprint_gap() {
+    let world = rectangle_room(6.0, 4.0, 3.0, 1.0, 0.0);
+    let robot = smartrob_sim::RobotConfig::default();
+    // Heading 0: the 0.30 m half-width faces the wall y = 0 at 1 m.
+    let c = world.clearance(world.robot_start, &robot);
+    assert!((c - 0.7).abs() < 1e-12, "clearance {c} m");
+    let c = world.clearance(Pose2::new(3.0, 1.0, std::f64::consts::FRAC_PI_2), &robot);
+    assert!((c - 0.825).abs() < 1e-12, "clearance {c} m");
+    assert_eq!(world.clearance(Pose2::new(3.0, 0.2, 0.0), &robot), 0.0);
+}
