@@ -367,6 +367,37 @@ fn recorded_run_replays_bit_for_bit() {
 }
 
 #[test]
+fn recorded_run_reads_as_a_plain_carmen_log_without_the_smartrob_lines() {
+    // What another CARMEN tool sees: ODOM, TRUEPOS and ROBOTLASER1 only.
+    let mut writer = LogWriter::new(Vec::new());
+    let mut recorded = Vec::new();
+    let mut prev = Pose2::new(0.2, 0.1, -0.3);
+    for k in 0..6 {
+        let pose_odom = prev.compose(Pose2::new(0.05, 0.01, 0.02));
+        let frame = sim_frame(k, pose_odom, prev);
+        let truth = Pose2::new(k as f64, 0.0, 0.0);
+        writer.write_frame(&frame, pose_odom, Some(truth)).expect("write");
+        recorded.push((frame, pose_odom, truth));
+        prev = pose_odom;
+    }
+    let text = String::from_utf8(writer.finish().expect("finish")).expect("utf-8");
+    let plain: String = text.lines().filter(|l| !l.starts_with("SMARTROB_")).map(|l| format!("{l}\n")).collect();
+    let records = read_all(&plain).expect("plain CARMEN");
+    assert_eq!(records.len(), recorded.len());
+    for (r, (frame, pose_odom, truth)) in records.iter().zip(&recorded) {
+        assert_eq!(r.pose_odom, *pose_odom);
+        assert_eq!(r.ground_truth, Some(*truth));
+        assert_eq!(r.frame.scans.scans.len(), 2, "front and rear share a timestamp: one frame");
+        for (a, b) in r.frame.scans.scans.iter().zip(&frame.scans.scans) {
+            assert_eq!(a.ranges, b.ranges, "no-return is written as range_max");
+            assert_eq!((a.angle_min, a.angle_increment, a.range_max), (b.angle_min, b.angle_increment, b.range_max));
+            let d = a.robot_from_sensor.between(b.robot_from_sensor);
+            assert!(d.x.abs() < 1e-12 && d.y.abs() < 1e-12 && d.phi.abs() < 1e-12, "{d:?}");
+        }
+    }
+}
+
+#[test]
 fn writer_refuses_non_finite_values_and_writes_nothing() {
     let pose = Pose2::new(0.0, 0.0, 0.0);
     let mut frame = sim_frame(1, pose, pose);
