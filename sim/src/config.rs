@@ -193,6 +193,15 @@ pub enum ConfigError {
         /// What it must be.
         reason: &'static str,
     },
+    /// The configured robot body overlaps a wall or obstacle at the world's start pose (world
+    /// files are checked with the default body; a larger one may not fit).
+    #[error("the configured robot body ({length} m × {width} m) overlaps the world at its start pose")]
+    StartOverlaps {
+        /// Body length, metres.
+        length: f64,
+        /// Body width, metres.
+        width: f64,
+    },
 }
 
 fn positive(name: &'static str, value: f64) -> Result<(), ConfigError> {

@@ -84,9 +84,13 @@ impl Simulator {
     /// A simulator for `world` with the robot at the world's start pose.
     ///
     /// # Errors
-    /// [`ConfigError`] if a parameter of `config` is invalid.
+    /// [`ConfigError::Invalid`] if a parameter of `config` is invalid,
+    /// [`ConfigError::StartOverlaps`] if the configured body does not fit at the start pose.
     pub fn try_new(world: &World, config: SimConfig, seed: u64) -> Result<Simulator, ConfigError> {
         config.validate()?;
+        if world.clearance(world.robot_start, &config.robot) <= 0.0 {
+            return Err(ConfigError::StartOverlaps { length: config.robot.length, width: config.robot.width });
+        }
         let dt = config.scan_period() / config.substeps() as f64;
         let start = world.robot_start;
         Ok(Simulator {

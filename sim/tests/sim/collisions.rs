@@ -136,3 +136,14 @@ fn clearance_measures_the_footprint_gap() {
     assert!((c - 0.825).abs() < 1e-12, "clearance {c} m");
     assert_eq!(world.clearance(Pose2::new(3.0, 0.2, 0.0), &robot), 0.0);
 }
+
+#[test]
+fn a_body_too_large_for_the_start_pose_is_a_config_error() {
+    let world = rectangle_room(6.0, 4.0, 1.0, 1.0, 0.0);
+    let mut config = SimConfig::default();
+    config.robot.width = 2.5;
+    let e = Simulator::try_new(&world, config, 1).expect_err("2.5 m body at 1 m from a wall");
+    assert!(matches!(e, smartrob_sim::ConfigError::StartOverlaps { .. }), "{e}");
+    config.robot.width = f64::NAN;
+    assert!(matches!(Simulator::try_new(&world, config, 1), Err(smartrob_sim::ConfigError::Invalid { .. })));
+}
