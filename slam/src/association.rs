@@ -83,7 +83,6 @@ pub fn jcbb(
     }
     let mut search = Search {
         candidates,
-        covariance,
         gate,
         remaining,
         current: vec![None; m],
@@ -92,6 +91,7 @@ pub fn jcbb(
         best_nis: 0.0,
         nodes: 0,
         budget: node_budget.max(1),
+        joint: IncrementalJoint::new(covariance),
     };
     search.descend(0, 0, 0.0);
     JcbbResult {
@@ -104,7 +104,6 @@ pub fn jcbb(
 
 struct Search<'a> {
     candidates: &'a [Vec<Candidate>],
-    covariance: &'a dyn JointCovariance,
     gate: &'a dyn Fn(usize) -> f64,
     remaining: Vec<usize>,
     current: Vec<Option<usize>>,
@@ -113,6 +112,109 @@ struct Search<'a> {
     best_nis: f64,
     nodes: usize,
     budget: usize,
+    joint: IncrementalJoint<'a>,
+}
+
+/// The Cholesky factor L of the joint innovation covariance of the current hypothesis and
+/// w = L⁻¹ν, grown by two rows per added pairing (block Cholesky), so that the joint NIS |w|²
+/// of each child node costs O(k²) instead of a fresh O(k³) factorisation.
+struct IncrementalJoint<'a> {
+    covariance: &'a dyn JointCovariance,
+    p_rr: Matrix3<f64>,
+    chosen: Vec<&'a Candidate>,
+    /// Row r of L holds its r + 1 entries on and left of the diagonal.
+    l: Vec<Vec<f64>>,
+    w: Vec<f64>,
+}
+
+impl<'a> IncrementalJoint<'a> {
+    fn new(covariance: &'a dyn JointCovariance) -> Self {
+        IncrementalJoint {
+            covariance,
+            p_rr: covariance.pose_covariance(),
+            chosen: Vec::new(),
+            l: Vec::new(),
+            w: Vec::new(),
+        }
+    }
+
+    /// Adds a pairing; returns its contribution to the joint NIS, or `None` (nothing added)
+    /// when the joint covariance would not be positive definite.
+    fn push(&mut self, c: &'a Candidate) -> Option<f64> {
+        let m = self.w.len();
+        // B = cross-covariance of the current innovations with the new one (m×2).
+        let mut x = vec![[0.0f64; 2]; m];
+        for (idx, a) in self.chosen.iter().enumerate() {
+            let block = cross_block(self.covariance, &self.p_rr, a, c);
+            x[2 * idx] = [block[(0, 0)], block[(0, 1)]];
+            x[2 * idx + 1] = [block[(1, 0)], block[(1, 1)]];
+        }
+        // X = L⁻¹ B by forward substitution.
+        for r in 0..m {
+            let (done, rest) = x.split_at_mut(r);
+            let row = &self.l[r];
+            for (col, v) in rest[0].iter_mut().enumerate() {
+                let mut acc = *v;
+                for (lq, xq) in row[..r].iter().zip(done.iter()) {
+                    acc -= lq * xq[col];
+                }
+                *v = acc / row[r];
+            }
+        }
+        // M Mᵀ = C − XᵀX, y = ν − Xᵀ w, z = M⁻¹ y.
+        let mut c_schur = c.covariance;
+        let mut y = c.innovation;
+        for (xr, wr) in x.iter().zip(&self.w) {
+            for i in 0..2 {
+                y[i] -= xr[i] * wr;
+                for j in 0..2 {
+                    c_schur[(i, j)] -= xr[i] * xr[j];
+                }
+            }
+        }
+        let m00 = c_schur[(0, 0)];
+        if m00.is_nan() || m00 <= 0.0 {
+            return None;
+        }
+        let m00 = m00.sqrt();
+        let m10 = 0.5 * (c_schur[(1, 0)] + c_schur[(0, 1)]) / m00;
+        let m11 = c_schur[(1, 1)] - m10 * m10;
+        if m11.is_nan() || m11 <= 0.0 {
+            return None;
+        }
+        let m11 = m11.sqrt();
+        let z0 = y[0] / m00;
+        let z1 = (y[1] - m10 * z0) / m11;
+        let mut row0: Vec<f64> = x.iter().map(|r| r[0]).collect();
+        row0.push(m00);
+        let mut row1: Vec<f64> = x.iter().map(|r| r[1]).collect();
+        row1.push(m10);
+        row1.push(m11);
+        self.l.push(row0);
+        self.l.push(row1);
+        self.w.push(z0);
+        self.w.push(z1);
+        self.chosen.push(c);
+        Some(z0 * z0 + z1 * z1)
+    }
+
+    fn pop(&mut self) {
+        self.l.truncate(self.l.len() - 2);
+        self.w.truncate(self.w.len() - 2);
+        self.chosen.pop();
+    }
+}
+
+/// The joint innovation covariance block between two pairings (a ≠ b as pairings; they may
+/// name the same map line).
+fn cross_block(covariance: &dyn JointCovariance, p_rr: &Matrix3<f64>, a: &Candidate, b: &Candidate) -> Matrix2<f64> {
+    let p_ra = covariance.robot_line_covariance(a.slot);
+    let p_rb = covariance.robot_line_covariance(b.slot);
+    let p_ab = covariance.line_line_covariance(a.slot, b.slot);
+    a.h_pose * p_rr * b.h_pose.transpose()
+        + a.h_pose * p_rb * b.h_line.transpose()
+        + a.h_line * p_ra.transpose() * b.h_pose.transpose()
+        + a.h_line * p_ab * b.h_line.transpose()
 }
 
 impl Search<'_> {
@@ -129,14 +231,17 @@ impl Search<'_> {
             }
             return;
         }
-        for k in 0..self.candidates[i].len() {
-            self.current[i] = Some(k);
-            if let Some(joint) = self.joint_nis(i + 1) {
+        let candidates = self.candidates;
+        for (k, candidate) in candidates[i].iter().enumerate() {
+            if let Some(added) = self.joint.push(candidate) {
+                let joint = nis + added;
                 if joint <= (self.gate)(pairs + 1) {
+                    self.current[i] = Some(k);
                     self.descend(i + 1, pairs + 1, joint);
+                    self.current[i] = None;
                 }
+                self.joint.pop();
             }
-            self.current[i] = None;
         }
         // The star branch: observation i left unpaired, explored only if it can still win (the
         // joint NIS of a hypothesis never decreases as pairings are added).
@@ -144,14 +249,6 @@ impl Search<'_> {
         if reachable > self.best_pairs || (reachable == self.best_pairs && self.best_pairs > 0 && nis < self.best_nis) {
             self.descend(i + 1, pairs, nis);
         }
-    }
-
-    /// Joint NIS of the pairings among observations `0..upto` in `current`, or `None` when the
-    /// joint innovation covariance is not positive definite.
-    fn joint_nis(&self, upto: usize) -> Option<f64> {
-        let chosen: Vec<&Candidate> =
-            (0..upto).filter_map(|i| self.current[i].map(|k| &self.candidates[i][k])).collect();
-        joint_nis(&chosen, self.covariance)
     }
 }
 
@@ -169,18 +266,8 @@ pub fn joint_nis(chosen: &[&Candidate], covariance: &dyn JointCovariance) -> Opt
     let mut nu = DVector::<f64>::zeros(2 * k);
     for (a, ca) in chosen.iter().enumerate() {
         nu.fixed_rows_mut::<2>(2 * a).copy_from(&ca.innovation);
-        let p_ra = covariance.robot_line_covariance(ca.slot);
         for (b, cb) in chosen.iter().enumerate().skip(a) {
-            let block = if a == b {
-                ca.covariance
-            } else {
-                let p_rb = covariance.robot_line_covariance(cb.slot);
-                let p_ab = covariance.line_line_covariance(ca.slot, cb.slot);
-                ca.h_pose * p_rr * cb.h_pose.transpose()
-                    + ca.h_pose * p_rb * cb.h_line.transpose()
-                    + ca.h_line * p_ra.transpose() * cb.h_pose.transpose()
-                    + ca.h_line * p_ab * cb.h_line.transpose()
-            };
+            let block = if a == b { ca.covariance } else { cross_block(covariance, &p_rr, ca, cb) };
             s.fixed_view_mut::<2, 2>(2 * a, 2 * b).copy_from(&block);
             s.fixed_view_mut::<2, 2>(2 * b, 2 * a).copy_from(&block.transpose());
         }
@@ -366,6 +453,29 @@ mod tests {
         assert_eq!(slots, vec![Some(0), Some(2)], "nodes {}", result.nodes);
         // Joint NIS of the chosen pair: both innovations explained by one x offset.
         assert!(result.joint_nis < gate(2));
+    }
+
+    #[test]
+    fn incremental_joint_nis_equals_the_direct_factorisation() {
+        let blocks = Blocks { p_rr: Matrix3::new(0.01, 0.002, 0.001, 0.002, 0.02, -0.001, 0.001, -0.001, 0.003) };
+        let mut cands = Vec::new();
+        for (slot, nu) in [(0, (0.01, 0.05)), (1, (-0.02, 0.1)), (0, (0.005, -0.03)), (2, (0.0, 0.2))] {
+            let mut c = candidate(slot, Vector2::new(nu.0, nu.1), &blocks);
+            c.h_pose = Matrix2x3::new(0.0, 0.0, -1.0, -(slot as f64).cos(), -(slot as f64).sin(), 0.3);
+            c.covariance =
+                c.h_pose * blocks.p_rr * c.h_pose.transpose() + blocks.line_line_covariance(slot, slot) + c.noise;
+            cands.push(c);
+        }
+        let mut inc = IncrementalJoint::new(&blocks);
+        let mut total = 0.0;
+        for k in 0..cands.len() {
+            total += inc.push(&cands[k]).unwrap();
+            let chosen: Vec<&Candidate> = cands[..=k].iter().collect();
+            let direct = joint_nis(&chosen, &blocks).unwrap();
+            assert_relative_eq!(total, direct, max_relative = 1e-9);
+        }
+        inc.pop();
+        assert_eq!(inc.w.len(), 6);
     }
 
     #[test]

@@ -117,13 +117,19 @@ pub struct SlamConfig {
     pub gate_probability: f64,
     /// Largest gap along the line between an observed segment and a map segment for them to be
     /// matched, metres (default 0.25), widened by twice the along-line σ of the observed
-    /// endpoints from the pose uncertainty. Smaller than a doorway.
+    /// endpoints from the pose uncertainty (at most [`SlamConfig::max_association_slack`]).
+    /// Together smaller than a doorway.
     pub max_association_gap: f64,
     /// An unmatched observation whose NIS against a map line it overlaps is below the χ²(2)
     /// quantile at this probability (default 0.9999: 18.4) is a near miss: neither fused nor
     /// made a new line ([`RejectReason::NearMiss`]). A true observation fails the match gate
     /// now and then (1% of them at 0.99); without this band each failure would duplicate a wall.
     pub new_line_probability: f64,
+    /// Cap on the widening of [`SlamConfig::max_association_gap`] by the pose uncertainty,
+    /// metres (default 0.25). The absolute pose uncertainty overstates how far the robot is off
+    /// relative to the map it is correlated with; uncapped, the two collinear walls on either
+    /// side of a doorway end up matched to one line after a long drive.
+    pub max_association_slack: f64,
     /// Shorter unmatched observations do not create lines, metres (default 0.25).
     pub min_new_line_length: f64,
     /// Probability of the χ²(2) test on the difference of two map lines for a merge
@@ -172,6 +178,7 @@ impl Default for SlamConfig {
             gate_probability: 0.99,
             max_association_gap: 0.25,
             new_line_probability: 0.9999,
+            max_association_slack: 0.25,
             min_new_line_length: 0.25,
             merge_probability: 0.99,
             max_merge_gap: 0.25,
@@ -330,6 +337,16 @@ pub(crate) fn observation_model(
         h_line: jac.wrt_line,
         noise: if flipped { flip_covariance(noise) } else { noise },
     }
+}
+
+/// A map line predicted into the robot frame for gating: ẑ, its Jacobians and H P Hᵀ.
+#[derive(Debug, Clone, Copy)]
+struct PredictedLine {
+    line: Line,
+    z_hat: Line,
+    h_pose: Matrix2x3<f64>,
+    h_line: Matrix2<f64>,
+    hph: Matrix2<f64>,
 }
 
 /// SLAM over line features: pose and stochastic map, one interface over both filters.
@@ -606,10 +623,20 @@ impl Slam {
         let gate = self.gate(1);
         let pose = self.estimator.pose();
         let p_rr = self.estimator.pose_covariance();
-        let n = self.features.len();
-        let lines: Vec<(Line, Matrix2<f64>, Matrix3x2<f64>)> = (0..n)
-            .map(|s| {
-                (self.estimator.line(s), self.estimator.line_covariance(s), self.estimator.robot_line_covariance(s))
+        let new_line_gate = gate.max(self.new_line_gate);
+        // Per map line, once per update: the predicted line in the robot frame, its Jacobians
+        // and H P Hᵀ (the innovation covariance without the observation noise).
+        let predicted: Vec<PredictedLine> = (0..self.features.len())
+            .map(|slot| {
+                let line = self.estimator.line(slot);
+                let (z_hat, jac) = line.to_child(pose);
+                let p_rl = self.estimator.robot_line_covariance(slot);
+                let cross = jac.wrt_pose * p_rl * jac.wrt_line.transpose();
+                let hph = jac.wrt_pose * p_rr * jac.wrt_pose.transpose()
+                    + cross
+                    + cross.transpose()
+                    + jac.wrt_line * self.estimator.line_covariance(slot) * jac.wrt_line.transpose();
+                PredictedLine { line, z_hat, h_pose: jac.wrt_pose, h_line: jac.wrt_line, hph }
             })
             .collect();
         let mut all = Vec::with_capacity(segments.len());
@@ -624,29 +651,33 @@ impl Slam {
             let mut best_nis = f64::INFINITY;
             let mut best_no_overlap = f64::INFINITY;
             let mut near_miss = f64::INFINITY;
-            for (slot, (line, p_ll, p_rl)) in lines.iter().enumerate() {
-                let m = observation_model(pose, *line, obs.line, obs.covariance);
-                let cross = m.h_pose * p_rl * m.h_line.transpose();
-                let s = m.h_pose * p_rr * m.h_pose.transpose()
-                    + cross
-                    + cross.transpose()
-                    + m.h_line * p_ll * m.h_line.transpose()
-                    + m.noise;
+            for (slot, PredictedLine { line, z_hat, h_pose, h_line, hph }) in predicted.iter().enumerate() {
+                // ν = z − ẑ, with z flipped to (α + π, −r) when the normals disagree.
+                let (difference, flipped) = line_difference(*z_hat, obs.line);
+                let innovation = -difference;
+                let noise = if flipped { flip_covariance(obs.covariance) } else { obs.covariance };
+                let s = hph + noise;
+                // The NIS is at least the α part alone: skip lines far off in angle cheaply.
+                if innovation[0] * innovation[0] > new_line_gate * s[(0, 0)] {
+                    best_nis = best_nis.min(innovation[0] * innovation[0] / s[(0, 0)]);
+                    continue;
+                }
                 let s = (s + s.transpose()) * 0.5;
                 let Some(s_inv) = s.try_inverse() else {
                     continue;
                 };
-                let nis = m.innovation.dot(&(s_inv * m.innovation));
+                let nis = innovation.dot(&(s_inv * innovation));
                 if !nis.is_finite() || nis < 0.0 {
                     continue;
                 }
                 best_nis = best_nis.min(nis);
-                if nis > gate.max(self.new_line_gate) {
+                if nis > new_line_gate {
                     continue;
                 }
                 let seen = SegmentExtent::of_points(*line, ends_in_map[0], ends_in_map[1]);
                 let known = self.features[slot].extent(*line);
-                let slack = 2.0 * along_line_sigma(pose, &p_rr, line, &obs.endpoints);
+                let slack =
+                    (2.0 * along_line_sigma(pose, &p_rr, line, &obs.endpoints)).min(self.config.max_association_slack);
                 let overlaps = seen.gap(known) <= self.config.max_association_gap + slack;
                 if nis > gate {
                     if overlaps {
@@ -660,10 +691,10 @@ impl Slam {
                 }
                 candidates.push(Candidate {
                     slot,
-                    innovation: m.innovation,
-                    h_pose: m.h_pose,
-                    h_line: m.h_line,
-                    noise: m.noise,
+                    innovation,
+                    h_pose: *h_pose,
+                    h_line: *h_line,
+                    noise,
                     covariance: s,
                     nis,
                 });

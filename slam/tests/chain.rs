@@ -22,10 +22,7 @@ fn drive(slam: &mut Slam, world: &World, waypoints: &[Pose2], rng: &mut StdRng) 
         let odo = odometry(w[0].between(w[1]), &model, rng);
         slam.predict(&odo);
         let seen = observe(world, w[1], &scanner, rng);
-        let report = slam.update(&seen.extraction);
-        if std::env::var_os("H3_DEBUG").is_some() && slam.step() > 1 && !report.new_lines.is_empty() {
-            eprintln!("step {} pose {:?}: {report:#?}", slam.step(), w[1]);
-        }
+        slam.update(&seen.extraction);
     }
 }
 

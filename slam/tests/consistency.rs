@@ -32,13 +32,19 @@ fn world() -> World {
         .rectangle((6.4, 4.3), (7.2, 5.1))
 }
 
+/// The same room with clutter that makes association hard: a thin shelf (two parallel faces
+/// 0.3 m apart) and two boxes whose south faces are collinear with a 0.8 m gap.
+fn cluttered_world() -> World {
+    world().rectangle((2.0, -1.3), (4.5, -1.0)).rectangle((-1.5, 4.6), (-0.5, 5.0)).rectangle((0.3, 4.6), (1.3, 5.0))
+}
+
 fn waypoints() -> Vec<Pose2> {
     vec![
         Pose2::new(0.0, 0.0, 0.0),
         Pose2::new(4.0, 0.0, 0.0),
         Pose2::new(5.5, 2.0, 1.57),
-        Pose2::new(4.0, 4.0, 3.14),
-        Pose2::new(0.0, 4.0, 3.14),
+        Pose2::new(4.0, 4.0, 3.1),
+        Pose2::new(0.0, 4.0, 3.1),
         Pose2::new(-1.0, 2.0, -1.57),
         Pose2::new(0.0, 0.0, 0.0),
     ]
@@ -55,9 +61,8 @@ struct RunStats {
 }
 
 /// One run: drive the loop, update every `every` steps, and score against the truth.
-fn run(config: SlamConfig, seed: u64, noise_scale: f64, every: usize) -> RunStats {
+fn run(config: SlamConfig, world: &World, seed: u64, noise_scale: f64, every: usize) -> RunStats {
     let mut rng = StdRng::seed_from_u64(seed);
-    let world = world();
     let truth = path(&waypoints(), 0.2, 0.15);
     let base = OdometryNoiseModel::default();
     let model = OdometryNoiseModel {
@@ -73,7 +78,7 @@ fn run(config: SlamConfig, seed: u64, noise_scale: f64, every: usize) -> RunStat
     for (k, w) in truth.windows(2).enumerate() {
         slam.predict(&odometry(w[0].between(w[1]), &model, &mut rng));
         if k % every == 0 {
-            let seen = observe(&world, w[1], &scanner, &mut rng);
+            let seen = observe(world, w[1], &scanner, &mut rng);
             let report = slam.update(&seen.extraction);
             for o in &report.observations {
                 let wall = seen.sources[o.index];
@@ -109,8 +114,8 @@ struct Summary {
     mean_lines: f64,
 }
 
-fn summarise(config: SlamConfig, noise_scale: f64, every: usize) -> Summary {
-    let runs: Vec<RunStats> = (0..RUNS).map(|seed| run(config, seed, noise_scale, every)).collect();
+fn summarise(config: SlamConfig, world: &World, noise_scale: f64, every: usize) -> Summary {
+    let runs: Vec<RunStats> = (0..RUNS).map(|seed| run(config, world, seed, noise_scale, every)).collect();
     let steps = runs[0].nees.len();
     let n = RUNS as f64;
     let band = (chi2_quantile(3 * RUNS as usize, 0.025) / n, chi2_quantile(3 * RUNS as usize, 0.975) / n);
@@ -147,12 +152,13 @@ fn chi2_quantiles_agree_with_statrs() {
 
 #[test]
 fn full_ekf_pose_nees_is_inside_the_95_percent_band() {
-    let full = summarise(config(FilterKind::Full, Association::Jcbb), 1.0, 1);
-    let simplified = summarise(config(FilterKind::Simplified, Association::Jcbb), 1.0, 1);
+    let world = world();
+    let full = summarise(config(FilterKind::Full, Association::Jcbb), &world, 1.0, 1);
+    let simplified = summarise(config(FilterKind::Simplified, Association::Jcbb), &world, 1.0, 1);
     for (name, s) in [("full", &full), ("simplified", &simplified)] {
         println!(
             "{name:>10}: mean pose NEES {:.2} (95% band over {RUNS} runs [{:.2}, {:.2}], 3 dof), \
-             steps inside the band {:.0}%, wrong pairings {}/{}, lines {:.1} (true 12)",
+             steps inside the band {:.0}%, wrong pairings {}/{}, lines {:.1} (12 walls)",
             s.mean_nees,
             s.band.0,
             s.band.1,
@@ -179,12 +185,13 @@ fn full_ekf_pose_nees_is_inside_the_95_percent_band() {
 
 #[test]
 fn jcbb_pairs_no_worse_than_nearest_neighbour_on_a_hard_sequence() {
-    // Four times the odometry noise and one scan every fourth step.
-    let nn = summarise(config(FilterKind::Full, Association::NearestNeighbour), 4.0, 4);
-    let jcbb = summarise(config(FilterKind::Full, Association::Jcbb), 4.0, 4);
+    // Clutter, six times the odometry noise and one scan every sixth step (1.2 m apart).
+    let world = cluttered_world();
+    let nn = summarise(config(FilterKind::Full, Association::NearestNeighbour), &world, 6.0, 6);
+    let jcbb = summarise(config(FilterKind::Full, Association::Jcbb), &world, 6.0, 6);
     for (name, s) in [("nn", &nn), ("jcbb", &jcbb)] {
         println!(
-            "{name:>10}: wrong pairings {}/{} ({:.2}%), mean pose NEES {:.2}, lines {:.1} (true 12)",
+            "{name:>10}: wrong pairings {}/{} ({:.2}%), mean pose NEES {:.2}, lines {:.1} (24 walls)",
             s.wrong,
             s.matched,
             100.0 * s.wrong as f64 / s.matched.max(1) as f64,

@@ -78,11 +78,13 @@ impl FullEkf {
         }
         let s = (&s + s.transpose()) * 0.5;
         let chol = s.cholesky().ok_or(NotPositiveDefinite)?;
-        let l = chol.l();
-        let vt = l.solve_lower_triangular(&u.transpose()).ok_or(NotPositiveDefinite)?;
-        let w = l.solve_lower_triangular(&nu).ok_or(NotPositiveDefinite)?;
-        self.x.gemv_tr(1.0, &vt, &w, 1.0);
-        let v = vt.transpose();
+        // L⁻¹ is only d×d: V = U L⁻ᵀ is then one matrix product instead of N triangular solves.
+        let l_inv = chol.l().solve_lower_triangular(&DMatrix::identity(d, d)).ok_or(NotPositiveDefinite)?;
+        let mut v = DMatrix::<f64>::zeros(n, d);
+        v.gemm(1.0, &u, &l_inv.transpose(), 0.0);
+        let w = &l_inv * nu;
+        self.x.gemv(1.0, &v, &w, 1.0);
+        let vt = v.transpose();
         self.p.gemm(-1.0, &v, &vt, 1.0);
         symmetrise(&mut self.p);
         self.normalise_state();
@@ -106,18 +108,23 @@ impl FullEkf {
     }
 }
 
-/// Makes P exactly symmetric, P ← (P + Pᵀ)/2, walking 32×32 tiles to stay in cache.
+/// Makes P exactly symmetric, P ← (P + Pᵀ)/2, walking 32×32 tiles of the column-major storage
+/// so that both triangles stay in cache.
 fn symmetrise(p: &mut DMatrix<f64>) {
     const TILE: usize = 32;
     let n = p.nrows();
+    let data = p.as_mut_slice();
     for jt in (0..n).step_by(TILE) {
+        let j_end = (jt + TILE).min(n);
         for it in (jt..n).step_by(TILE) {
-            for j in jt..(jt + TILE).min(n) {
+            let i_end = (it + TILE).min(n);
+            for j in jt..j_end {
                 let start = if it == jt { j + 1 } else { it };
-                for i in start..(it + TILE).min(n) {
-                    let m = 0.5 * (p[(i, j)] + p[(j, i)]);
-                    p[(i, j)] = m;
-                    p[(j, i)] = m;
+                for i in start..i_end {
+                    // (i, j) is data[i + j n], (j, i) is data[j + i n].
+                    let m = 0.5 * (data[i + j * n] + data[j + i * n]);
+                    data[i + j * n] = m;
+                    data[j + i * n] = m;
                 }
             }
         }
