@@ -7,8 +7,14 @@
 //! (gating against every line, association, the update and map maintenance all included).
 //!
 //! `cargo bench -p smartrob-slam --bench ekf`
+//!
+//! On a shared machine wall-clock figures are inflated by other load; with
+//! `EKF_CPU_SECONDS=2 cargo bench -p smartrob-slam --bench ekf` the bench instead prints
+//! the process CPU time (user + system, from /proc/self/stat; at least that many seconds per
+//! row) per iteration of the same workload
+//! with a zero-motion increment, repeated on one map without cloning it.
 
-use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion};
+use criterion::{criterion_group, BatchSize, BenchmarkId, Criterion};
 use nalgebra::{Matrix2, Matrix3, Point2, Vector3};
 use smartrob_slam::filter::{Association, FilterKind, Slam, SlamConfig};
 use smartrob_slam::{Extraction, Line, LineObservation, OdometryIncrement, Pose2};
@@ -96,5 +102,56 @@ fn bench_ekf(c: &mut Criterion) {
     group.finish();
 }
 
+/// User + system CPU time of this process, seconds (Linux; `None` elsewhere).
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let after_name = &stat[stat.rfind(')')? + 2..];
+    let fields: Vec<&str> = after_name.split_whitespace().collect();
+    // Fields 14 and 15 of stat(5) (utime, stime) are 11 and 12 after the name; clock ticks of 1/100 s.
+    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
+}
+
+fn cpu_time_table(seconds: f64) {
+    println!("| filter | lines | CPU time per predict + update (10 obs) |");
+    println!("|---|---:|---:|");
+    for filter in [FilterKind::Full, FilterKind::Simplified] {
+        for n in SIZES {
+            let (mut slam, _, ten) = setup(filter, n);
+            // Stand still: the same observations stay consistent with the pose.
+            let mut truth_ten = ten.clone();
+            let pose = slam.pose();
+            truth_ten.segments = walls(n).iter().step_by(n / 10).take(10).map(|w| observation(w, pose)).collect();
+            let still = odometry(Pose2::IDENTITY);
+            // Repeat in batches of 100 until at least `seconds` of CPU time are spent (the
+            // clock ticks at 10 ms).
+            let Some(start) = cpu_seconds() else {
+                println!("| {filter} | {n} | CPU time unavailable |");
+                continue;
+            };
+            let mut iterations = 0usize;
+            let mut spent = 0.0;
+            while spent < seconds && iterations < 10_000_000 {
+                for _ in 0..100 {
+                    slam.predict(black_box(&still));
+                    let report = slam.update(black_box(&truth_ten));
+                    assert_eq!(report.num_matched(), 10);
+                }
+                iterations += 100;
+                spent = cpu_seconds().unwrap_or(f64::INFINITY) - start;
+            }
+            println!("| {filter} | {n} | {:.1} µs |", 1e6 * spent / iterations as f64);
+        }
+    }
+}
+
 criterion_group!(benches, bench_ekf);
-criterion_main!(benches);
+
+fn main() {
+    if let Some(seconds) = std::env::var("EKF_CPU_SECONDS").ok().and_then(|v| v.parse().ok()) {
+        cpu_time_table(seconds);
+        return;
+    }
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}

@@ -780,8 +780,11 @@ impl Slam {
     /// Merges lines touched in this update with any line that became the same wall: the
     /// angle and distance guards, extents that overlap or leave at most
     /// [`SlamConfig::max_merge_gap`], and either the χ²(2) test on the difference of the two
-    /// estimates (with their cross-covariance) at [`SlamConfig::merge_probability`] or the
-    /// closeness rule of [`SlamConfig::merge_close_angle`]. The line with more
+    /// estimates at [`SlamConfig::merge_probability`] or the closeness rule of
+    /// [`SlamConfig::merge_close_angle`]. The χ² test passes with the difference's full
+    /// covariance (cross term included) or with the two marginals alone: a duplicate is born
+    /// when the filter was overconfident, and the same overconfidence in the cross term would
+    /// otherwise keep it alive. The line with more
     /// observations (the older on a tie) is kept.
     fn merge_touched(&mut self, touched: &[LineId], report: &mut UpdateReport) {
         let mut queue: Vec<LineId> = touched.to_vec();
@@ -843,15 +846,13 @@ impl Slam {
         // ∂d/∂l_b: −I, or −diag(1, −1) when l_b was flipped.
         let g = if flipped { Matrix2::new(-1.0, 0.0, 0.0, 1.0) } else { -Matrix2::identity() };
         let p_ab = self.estimator.line_line_covariance(a, b);
-        let c = self.estimator.line_covariance(a)
-            + g * self.estimator.line_covariance(b) * g.transpose()
-            + p_ab * g.transpose()
-            + g * p_ab.transpose();
-        let c = (c + c.transpose()) * 0.5;
-        match c.try_inverse() {
-            Some(inv) => d.dot(&(inv * d)) <= self.merge_gate,
-            None => false,
-        }
+        let marginal = self.estimator.line_covariance(a) + g * self.estimator.line_covariance(b) * g.transpose();
+        let joint = marginal + p_ab * g.transpose() + g * p_ab.transpose();
+        let passes = |c: Matrix2<f64>| {
+            let c = (c + c.transpose()) * 0.5;
+            c.try_inverse().is_some_and(|inv| d.dot(&(inv * d)) <= self.merge_gate)
+        };
+        passes(joint) || passes(marginal)
     }
 
     fn relabel_links(&mut self, from: LineId, to: LineId) {

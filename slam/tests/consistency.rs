@@ -15,7 +15,7 @@ use rand::rngs::StdRng;
 use rand::SeedableRng;
 use smartrob_slam::association::chi2_quantile;
 use smartrob_slam::filter::{Association, FilterKind, Slam, SlamConfig};
-use smartrob_slam::map::LineId;
+use smartrob_slam::map::{LineId, MapLine, SegmentExtent};
 use smartrob_slam::sensor::OdometryNoiseModel;
 use smartrob_slam::{wrap_angle, Pose2};
 use statrs::distribution::{ChiSquared, ContinuousCDF};
@@ -58,6 +58,8 @@ struct RunStats {
     wrong: usize,
     matched: usize,
     lines: usize,
+    /// Map lines at the end that overlap an older line of the same wall (ghost walls).
+    ghosts: usize,
 }
 
 /// One run: drive the loop, update every `every` steps, and score against the truth.
@@ -100,6 +102,20 @@ fn run(config: SlamConfig, world: &World, seed: u64, noise_scale: f64, every: us
         stats.nees.push(nees);
     }
     stats.lines = slam.lines().len();
+    // A ghost: a line whose extent overlaps that of an older line from the same wall.
+    let lines = slam.lines();
+    stats.ghosts = lines
+        .iter()
+        .enumerate()
+        .filter(|(k, l)| {
+            lines[..*k].iter().any(|older| {
+                source.contains_key(&older.id) && source.get(&older.id) == source.get(&l.id) && {
+                    let extent = |m: &MapLine| SegmentExtent::of_points(older.line, m.segment[0], m.segment[1]);
+                    extent(older).gap(extent(l)) < 0.0
+                }
+            })
+        })
+        .count();
     stats
 }
 
@@ -112,6 +128,7 @@ struct Summary {
     wrong: usize,
     matched: usize,
     mean_lines: f64,
+    ghosts: usize,
 }
 
 fn summarise(config: SlamConfig, world: &World, noise_scale: f64, every: usize) -> Summary {
@@ -128,6 +145,7 @@ fn summarise(config: SlamConfig, world: &World, noise_scale: f64, every: usize) 
         wrong: runs.iter().map(|r| r.wrong).sum(),
         matched: runs.iter().map(|r| r.matched).sum(),
         mean_lines: runs.iter().map(|r| r.lines as f64).sum::<f64>() / n,
+        ghosts: runs.iter().map(|r| r.ghosts).sum(),
     }
 }
 
@@ -158,14 +176,15 @@ fn full_ekf_pose_nees_is_inside_the_95_percent_band() {
     for (name, s) in [("full", &full), ("simplified", &simplified)] {
         println!(
             "{name:>10}: mean pose NEES {:.2} (95% band over {RUNS} runs [{:.2}, {:.2}], 3 dof), \
-             steps inside the band {:.0}%, wrong pairings {}/{}, lines {:.1} (12 walls)",
+             steps inside the band {:.0}%, wrong pairings {}/{}, lines {:.1} (12 walls), ghosts {}",
             s.mean_nees,
             s.band.0,
             s.band.1,
             100.0 * s.inside,
             s.wrong,
             s.matched,
-            s.mean_lines
+            s.mean_lines,
+            s.ghosts
         );
     }
     assert!(
@@ -200,4 +219,20 @@ fn jcbb_pairs_no_worse_than_nearest_neighbour_on_a_hard_sequence() {
         );
     }
     assert!(jcbb.wrong <= nn.wrong, "JCBB made {} wrong pairings, NN {}", jcbb.wrong, nn.wrong);
+}
+
+#[test]
+fn simplified_filter_leaves_ghost_walls() {
+    // Three times the odometry noise: the simplified filter's overconfidence makes true
+    // re-observations fail the gate, and each failure leaves a duplicate wall.
+    let world = world();
+    let full = summarise(config(FilterKind::Full, Association::Jcbb), &world, 3.0, 1);
+    let simplified = summarise(config(FilterKind::Simplified, Association::Jcbb), &world, 3.0, 1);
+    for (name, s) in [("full", &full), ("simplified", &simplified)] {
+        println!(
+            "{name:>10}: ghost walls {} over {RUNS} runs, mean pose NEES {:.2}, wrong pairings {}/{}",
+            s.ghosts, s.mean_nees, s.wrong, s.matched
+        );
+    }
+    assert!(simplified.ghosts > full.ghosts, "ghost walls: simplified {}, full {}", simplified.ghosts, full.ghosts);
 }

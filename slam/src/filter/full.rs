@@ -3,7 +3,8 @@
 //! robot–line and line–line correlations are kept. Measurement updates exploit the sparsity of H
 //! (only the robot block and one line block are non-zero per observation): U = P Hᵀ is formed
 //! column pair by column pair from five columns of P, and P is updated with one symmetric
-//! rank-2m product P ← P − V Vᵀ with V = U L⁻ᵀ (S = L Lᵀ), never with dense K H P products.
+//! rank-2m product P ← P − V Vᵀ with V = U L⁻ᵀ (S = L Lᵀ), never with dense K H P products; P is
+//! symmetric entry for entry by construction and explicitly symmetrised every 16 updates.
 
 use super::{observation_model, Estimator, NotPositiveDefinite, Pairing};
 use crate::geometry::{wrap_angle, Line, Pose2};
@@ -29,17 +30,24 @@ struct SparseRows {
 pub(crate) struct FullEkf {
     x: DVector<f64>,
     p: DMatrix<f64>,
+    /// Updates since the last explicit symmetrisation of P.
+    since_symmetrised: u32,
 }
+
+/// P is explicitly symmetrised every this many updates. In between it stays symmetric entry for
+/// entry by construction: P − V Vᵀ subtracts from (i, j) and (j, i) the same products in the
+/// same order (the covariance tests check exact symmetry after every operation).
+const SYMMETRISE_EVERY: u32 = 16;
 
 impl FullEkf {
     /// Robot at the map origin, exactly known; no lines.
     pub fn new() -> Self {
-        FullEkf { x: DVector::zeros(3), p: DMatrix::zeros(3, 3) }
+        FullEkf { x: DVector::zeros(3), p: DMatrix::zeros(3, 3), since_symmetrised: 0 }
     }
 
     /// Batch EKF update with stacked sparse measurement rows (Bar-Shalom, Li & Kirubarajan 2001,
     /// eq. 5.2.3-5.2.4 in square-root form): S = H P Hᵀ + R = L Lᵀ, V = P Hᵀ L⁻ᵀ,
-    /// x ← x + V L⁻¹ ν, P ← P − V Vᵀ, then explicit symmetrisation.
+    /// x ← x + V L⁻¹ ν, P ← P − V Vᵀ (explicitly symmetrised every [`SYMMETRISE_EVERY`] updates).
     fn update_rows(&mut self, rows: &[SparseRows]) -> Result<(), NotPositiveDefinite> {
         if rows.is_empty() {
             return Ok(());
@@ -86,7 +94,11 @@ impl FullEkf {
         self.x.gemv(1.0, &v, &w, 1.0);
         let vt = v.transpose();
         self.p.gemm(-1.0, &v, &vt, 1.0);
-        symmetrise(&mut self.p);
+        self.since_symmetrised += 1;
+        if self.since_symmetrised >= SYMMETRISE_EVERY {
+            symmetrise(&mut self.p);
+            self.since_symmetrised = 0;
+        }
         self.normalise_state();
         Ok(())
     }

@@ -1,0 +1,274 @@
+//! Behaviour of [`Slam`] on hand-made observations and on synthetic line worlds, for both
+//! filters: the update report, collinear walls across a doorway, segment growth, merging of
+//! duplicates, the drop rule, lines through the map origin, and corner links.
+
+mod line_world;
+
+use line_world::{observe, odometry, path, Scanner, World};
+use nalgebra::{Matrix2, Matrix3, Point2};
+use rand::rngs::StdRng;
+use rand::SeedableRng;
+use smartrob_slam::filter::{FilterKind, RejectReason, Slam, SlamConfig};
+use smartrob_slam::map::MapLine;
+use smartrob_slam::sensor::OdometryNoiseModel;
+use smartrob_slam::{Corner, Extraction, Line, LineObservation, OdometryIncrement, Pose2};
+
+const FILTERS: [FilterKind; 2] = [FilterKind::Full, FilterKind::Simplified];
+
+fn slam(filter: FilterKind) -> Slam {
+    Slam::new(SlamConfig { filter, ..SlamConfig::default() })
+}
+
+/// The noise-free observation of the map segment `a`–`b` from `pose_map_robot`.
+fn seen(a: (f64, f64), b: (f64, f64), pose_map_robot: Pose2) -> LineObservation {
+    let [a, b] = [a, b].map(|p| pose_map_robot.inverse_transform_point(Point2::new(p.0, p.1)));
+    let line = Line::through(a, b).unwrap();
+    LineObservation {
+        line,
+        covariance: Matrix2::new(1e-5, 0.0, 0.0, 1e-4),
+        endpoints: [line.project(a), line.project(b)],
+        num_points: 30,
+    }
+}
+
+fn extraction(segments: Vec<LineObservation>) -> Extraction {
+    Extraction { segments, ..Extraction::default() }
+}
+
+fn still() -> OdometryIncrement {
+    OdometryIncrement {
+        timestamp: 0.0,
+        delta: Pose2::IDENTITY,
+        covariance: Matrix3::from_diagonal(&nalgebra::Vector3::new(1e-6, 1e-6, 1e-7)),
+    }
+}
+
+/// Lines whose normal is within 0.1 rad of `alpha` (either sign of the normal) and r of `r`.
+fn lines_near(slam: &Slam, alpha: f64, r: f64) -> Vec<MapLine> {
+    slam.lines()
+        .into_iter()
+        .filter(|l| {
+            let d = smartrob_slam::wrap_angle(l.line.alpha - alpha).abs();
+            (d < 0.1 && (l.line.r - r).abs() < 0.1)
+                || ((d - std::f64::consts::PI).abs() < 0.1 && (l.line.r + r).abs() < 0.1)
+        })
+        .collect()
+}
+
+#[test]
+fn update_report_explains_every_observation() {
+    for filter in FILTERS {
+        let mut slam = slam(filter);
+        let pose = Pose2::IDENTITY;
+        let mut bad = seen((1.0, -1.0), (1.0, 1.0), pose);
+        bad.covariance[(1, 1)] = -1.0;
+        let first = slam.update(&extraction(vec![
+            seen((2.0, -1.0), (2.0, 1.0), pose),
+            seen((-1.0, 3.0), (1.0, 3.0), pose),
+            seen((-3.0, 0.0), (-3.0, 0.1), pose), // 0.1 m: too short for a new line
+            bad,
+        ]));
+        assert_eq!(first.new_lines.len(), 2, "{filter}: {first:?}");
+        for o in &first.observations[..2] {
+            assert_eq!(o.rejected, Some(RejectReason::NoCandidate), "{filter}");
+            assert!(o.created.is_some() && o.matched.is_none());
+        }
+        assert_eq!(first.observations[2].rejected, Some(RejectReason::TooShort));
+        assert_eq!(first.observations[3].rejected, Some(RejectReason::InvalidObservation));
+        slam.predict(&still());
+        let second = slam.update(&extraction(vec![
+            seen((2.0, -0.5), (2.0, 1.5), pose),
+            seen((-1.0, 3.0), (1.0, 3.0), pose),
+            seen((0.5, -4.0), (3.0, -4.0), pose),
+        ]));
+        for (o, id) in second.observations[..2].iter().zip(&first.new_lines) {
+            assert_eq!(o.matched, Some(*id), "{filter}: {o:?}");
+            let nis = o.nis.unwrap();
+            assert!((0.0..9.21).contains(&nis), "{filter}: NIS {nis}");
+            assert!(o.innovation.unwrap().norm() < 1e-3);
+        }
+        assert_eq!(second.observations[2].rejected.map(|r| matches!(r, RejectReason::OutsideGate { .. })), Some(true));
+        assert_eq!(second.new_lines.len(), 1);
+        assert_eq!(slam.lines().len(), 3);
+        // Ids are stable and sorted.
+        let ids: Vec<u32> = slam.lines().iter().map(|l| l.id.0).collect();
+        assert_eq!(ids, vec![0, 1, 2]);
+    }
+}
+
+#[test]
+fn collinear_walls_across_a_doorway_stay_two_lines() {
+    // Two walls on y = 2 with a 0.9 m doorway, and walls around to localise against.
+    let world = World::default()
+        .polyline(&[(-2.0, 2.0), (3.0, 2.0)], false)
+        .polyline(&[(3.9, 2.0), (9.0, 2.0)], false)
+        .polyline(&[(-2.0, -1.5), (9.0, -1.5)], false)
+        .polyline(&[(-2.0, -1.5), (-2.0, 2.0)], false);
+    for filter in FILTERS {
+        let mut rng = StdRng::seed_from_u64(21);
+        let mut slam = slam(filter);
+        let truth = path(&[Pose2::IDENTITY, Pose2::new(6.0, 0.0, 0.0)], 0.2, 0.1);
+        for w in truth.windows(2) {
+            slam.predict(&odometry(w[0].between(w[1]), &OdometryNoiseModel::default(), &mut rng));
+            slam.update(&observe(&world, w[1], &Scanner::default(), &mut rng).extraction);
+        }
+        let on_wall = lines_near(&slam, std::f64::consts::FRAC_PI_2, 2.0);
+        assert_eq!(on_wall.len(), 2, "{filter}: {on_wall:#?}");
+        let (l, r) = (&on_wall[0], &on_wall[1]);
+        let xs = |m: &MapLine| (m.segment[0].x.min(m.segment[1].x), m.segment[0].x.max(m.segment[1].x));
+        let (a, b) = if xs(l).0 < xs(r).0 { (xs(l), xs(r)) } else { (xs(r), xs(l)) };
+        let gap = b.0 - a.1;
+        assert!((gap - 0.9).abs() < 0.15, "{filter}: doorway {gap:.3} m wide, expected 0.9 m");
+    }
+}
+
+#[test]
+fn segment_grows_as_more_of_the_wall_is_seen() {
+    let world = World::default().polyline(&[(-10.0, 2.0), (10.0, 2.0)], false);
+    let scanner = Scanner { max_range: 4.0, ..Scanner::default() };
+    for filter in FILTERS {
+        let mut rng = StdRng::seed_from_u64(2);
+        let mut slam = slam(filter);
+        let truth = path(&[Pose2::IDENTITY, Pose2::new(4.0, 0.0, 0.0)], 0.25, 0.1);
+        let mut last_length = 0.0;
+        for (k, w) in truth.windows(2).enumerate() {
+            if k > 0 {
+                slam.predict(&odometry(w[0].between(w[1]), &OdometryNoiseModel::default(), &mut rng));
+            }
+            slam.update(&observe(&world, w[1], &scanner, &mut rng).extraction);
+            let lines = slam.lines();
+            assert_eq!(lines.len(), 1, "{filter}: {lines:#?}");
+            let wall = &lines[0];
+            for p in wall.segment {
+                assert!(wall.line.signed_distance(p).abs() < 1e-9, "endpoints lie on the line");
+            }
+            assert!(wall.length() >= last_length - 0.05, "{filter}: the segment shrank");
+            last_length = wall.length();
+        }
+        // Seen from x = 0 to x = 4 within 4 m: about [−3.46, 7.46].
+        assert!((last_length - 10.9).abs() < 0.4, "{filter}: length {last_length:.2} m, expected ≈ 10.9 m");
+    }
+}
+
+#[test]
+fn two_pieces_of_one_wall_are_merged_once_seen_whole() {
+    for filter in FILTERS {
+        let mut slam = slam(filter);
+        let pose = Pose2::IDENTITY;
+        // An occluder hid the middle of the wall y = 2: two pieces 1.2 m apart, two lines.
+        let first =
+            slam.update(&extraction(vec![seen((-3.0, 2.0), (-0.6, 2.0), pose), seen((0.6, 2.0), (3.0, 2.0), pose)]));
+        assert_eq!(first.new_lines.len(), 2, "{filter}");
+        slam.predict(&still());
+        let second = slam.update(&extraction(vec![seen((-2.5, 2.0), (2.5, 2.0), pose)]));
+        assert_eq!(second.merged.len(), 1, "{filter}: {second:?}");
+        assert_eq!(second.merged[0].0, first.new_lines[0], "the older line is kept");
+        let lines = slam.lines();
+        assert_eq!(lines.len(), 1, "{filter}: {lines:#?}");
+        assert!((lines[0].length() - 6.0).abs() < 1e-6, "{filter}: {:?}", lines[0].segment);
+        assert_eq!(lines[0].observations, 3);
+        assert!(slam.line(second.merged[0].1).is_none());
+    }
+}
+
+#[test]
+fn a_line_seen_once_and_then_seen_through_is_dropped() {
+    for filter in FILTERS {
+        let mut slam = slam(filter);
+        let pose = Pose2::IDENTITY;
+        // A real wall at y = 3 and a spurious segment at y = 1.
+        let first =
+            slam.update(&extraction(vec![seen((-4.0, 3.0), (4.0, 3.0), pose), seen((-0.5, 1.0), (0.5, 1.0), pose)]));
+        let spurious = first.new_lines[1];
+        // The next scan's beams pass y = 1 and hit y = 3.
+        let points: Vec<Point2<f64>> = (20..=160)
+            .map(|deg| {
+                let t = f64::from(deg).to_radians();
+                Point2::new(3.0 * t.cos() / t.sin(), 3.0)
+            })
+            .collect();
+        slam.predict(&still());
+        let mut next = extraction(vec![seen((-4.0, 3.0), (4.0, 3.0), pose)]);
+        next.point_segment = vec![Some(0); points.len()];
+        next.points = points.clone();
+        let second = slam.update(&next);
+        assert_eq!(second.removed, vec![spurious], "{filter}: {second:?}");
+        assert_eq!(slam.lines().len(), 1);
+
+        // A line seen once that is merely hidden now (beams stop short of it) stays.
+        let mut slam = self::slam(filter);
+        slam.update(&extraction(vec![seen((-4.0, 3.0), (4.0, 3.0), pose)]));
+        let blocked: Vec<Point2<f64>> = points.iter().map(|p| Point2::from(p.coords * 0.3)).collect();
+        slam.predict(&still());
+        let mut next = extraction(vec![]);
+        next.points = blocked;
+        next.point_segment = vec![None; next.points.len()];
+        let report = slam.update(&next);
+        assert!(report.removed.is_empty(), "{filter}: {report:?}");
+        assert_eq!(slam.lines().len(), 1);
+    }
+}
+
+#[test]
+fn a_wall_through_the_map_origin_is_one_line() {
+    // The wall y = 0, x ∈ [2, 6] passes through the start pose's extension: its map r is ≈ 0
+    // and the sign of r flips with the noise; it must still be one line.
+    let world = World::default().polyline(&[(2.0, 0.0), (6.0, 0.0)], false).polyline(&[(-1.0, 4.0), (7.0, 4.0)], false);
+    for filter in FILTERS {
+        let mut rng = StdRng::seed_from_u64(9);
+        let mut slam = slam(filter);
+        let truth = path(
+            &[Pose2::IDENTITY, Pose2::new(0.0, 1.5, 0.0), Pose2::new(4.0, 1.5, 0.0), Pose2::new(4.0, -1.5, 0.0)],
+            0.2,
+            0.1,
+        );
+        for w in truth.windows(2) {
+            slam.predict(&odometry(w[0].between(w[1]), &OdometryNoiseModel::default(), &mut rng));
+            slam.update(&observe(&world, w[1], &Scanner::default(), &mut rng).extraction);
+        }
+        let near_origin: Vec<MapLine> = slam.lines().into_iter().filter(|l| l.line.r < 0.3).collect();
+        assert_eq!(near_origin.len(), 1, "{filter}: {:#?}", slam.lines());
+        let wall = &near_origin[0];
+        assert!(wall.line.r >= 0.0);
+        assert!(wall.line.alpha.sin().abs() > 0.99, "{filter}: normal along ±y, α = {}", wall.line.alpha);
+        assert!(wall.length() > 3.5, "{filter}: {wall:?}");
+        assert_eq!(slam.lines().len(), 2, "{filter}: {:#?}", slam.lines());
+    }
+}
+
+#[test]
+fn corners_link_map_lines() {
+    for filter in FILTERS {
+        let mut slam = slam(filter);
+        let pose = Pose2::IDENTITY;
+        let mut first = extraction(vec![seen((3.0, -2.0), (3.0, 2.0), pose), seen((3.0, 2.0), (-2.0, 2.0), pose)]);
+        first.corners = vec![Corner { first: 0, second: 1, point: Point2::new(3.0, 2.0) }];
+        let report = slam.update(&first);
+        let (a, b) = (report.new_lines[0], report.new_lines[1]);
+        assert_eq!(slam.corner_links(), vec![(a, b)]);
+        // Corners naming segments out of range are ignored.
+        let mut junk = extraction(vec![seen((3.0, -2.0), (3.0, 2.0), pose)]);
+        junk.corners = vec![Corner { first: 0, second: 7, point: Point2::new(3.0, 2.0) }];
+        slam.predict(&still());
+        slam.update(&junk);
+        assert_eq!(slam.corner_links(), vec![(a, b)]);
+        slam.predict(&still());
+        slam.update(&first);
+        let chains = slam.chains();
+        assert_eq!(chains.len(), 1, "{filter}: {chains:?}");
+        assert_eq!(chains[0].open_ends.len(), 2);
+    }
+}
+
+#[test]
+fn bad_odometry_is_ignored() {
+    for filter in FILTERS {
+        let mut slam = slam(filter);
+        let mut odo = still();
+        odo.delta.x = f64::NAN;
+        slam.predict(&odo);
+        assert_eq!(slam.pose(), Pose2::IDENTITY);
+        assert_eq!(slam.pose_covariance(), Matrix3::zeros());
+        assert_eq!(slam.config().filter, filter);
+    }
+}
