@@ -108,9 +108,12 @@ impl fmt::Display for Association {
 pub struct SlamConfig {
     /// The estimator (default [`FilterKind::Full`]).
     pub filter: FilterKind,
-    /// The association (default [`Association::Jcbb`]: on the crate's synthetic sequences it
-    /// makes fewer wrong pairings than nearest neighbour at the same gate; see the closing note
-    /// of `tests/consistency.rs`).
+    /// The association (default [`Association::Jcbb`]). Measured on the crate's synthetic
+    /// sequences (`tests/consistency.rs`, 50 seeded runs each, full EKF): on the nominal loop
+    /// both make no wrong pairing; on the cluttered room with 6× the odometry noise and a scan
+    /// every 1.2 m, nearest neighbour paired 149 of 5853 observations with the wrong wall
+    /// (2.5%) and JCBB 113 of 5825 (1.9%), with a lower pose NEES (6.4 against 7.6). JCBB costs
+    /// more only when observations have several candidates.
     pub association: Association,
     /// Probability of the individual χ²(2) gate and of the joint χ²(2k) gate (default 0.99:
     /// 9.21 for one observation).

@@ -362,3 +362,155 @@ mod covariance_tests {
         assert!(err.x.hypot(err.y) < 0.05, "pose error {err:?}");
     }
 }
+
+#[cfg(test)]
+mod jacobian_tests {
+    use super::*;
+
+    /// A symmetric positive definite matrix with correlations.
+    fn spd(n: usize) -> DMatrix<f64> {
+        let a = DMatrix::from_fn(n, n, |i, j| ((i * 7 + j * 3) % 11) as f64 * 0.01 - 0.05);
+        &a * a.transpose() + DMatrix::identity(n, n) * 1e-3
+    }
+
+    /// Central differences of `f` at `x` (angle rows wrapped).
+    fn numeric(f: &dyn Fn(&DVector<f64>) -> DVector<f64>, x: &DVector<f64>, angle_rows: &[usize]) -> DMatrix<f64> {
+        let h = 1e-6;
+        let m = f(x).len();
+        let mut j = DMatrix::zeros(m, x.len());
+        for k in 0..x.len() {
+            let (mut up, mut down) = (x.clone(), x.clone());
+            up[k] += h;
+            down[k] -= h;
+            let (fu, fd) = (f(&up), f(&down));
+            for i in 0..m {
+                let d = fu[i] - fd[i];
+                j[(i, k)] = if angle_rows.contains(&i) { wrap_angle(d) } else { d } / (2.0 * h);
+            }
+        }
+        j
+    }
+
+    fn ekf_with(x: DVector<f64>, p: DMatrix<f64>) -> FullEkf {
+        FullEkf { x, p, since_symmetrised: 0 }
+    }
+
+    /// Prediction equals first-order propagation through numerically differentiated ⊕:
+    /// P' = F P Fᵀ + G Q Gᵀ with F = ∂(x ⊕ u, lines)/∂(x, lines), G = ∂/∂u.
+    #[test]
+    fn prediction_matches_numerical_linearisation() {
+        let x = DVector::from_vec(vec![0.4, -0.7, 2.9, 0.3, 2.0, -1.9, 1.2]);
+        let p = spd(7);
+        let u = Pose2::new(0.3, -0.05, 0.2);
+        let q = Matrix3::new(1e-3, 2e-4, 0.0, 2e-4, 5e-4, 1e-5, 0.0, 1e-5, 3e-4);
+        let mut ekf = ekf_with(x.clone(), p.clone());
+        ekf.predict(u, &q);
+        let motion = |s: &DVector<f64>, u: Pose2| {
+            let moved = Pose2::new(s[0], s[1], s[2]).compose(u);
+            let mut out = s.clone();
+            out[0] = moved.x;
+            out[1] = moved.y;
+            out[2] = moved.phi;
+            out
+        };
+        let f = numeric(&|s| motion(s, u), &x, &[2, 3, 5]);
+        let uv = DVector::from_vec(vec![u.x, u.y, u.phi]);
+        let g = numeric(&|w| motion(&x, Pose2::new(w[0], w[1], w[2])), &uv, &[2, 3, 5]);
+        let q_dyn = DMatrix::from_column_slice(3, 3, q.as_slice());
+        let expected = &f * &p * f.transpose() + &g * q_dyn * g.transpose();
+        assert!((&ekf.p - &expected).abs().max() < 1e-8, "{}", &ekf.p - &expected);
+        let expected_x = motion(&x, u);
+        assert!((&ekf.x - expected_x).abs().max() < 1e-12);
+    }
+
+    /// Augmentation equals first-order propagation through numerically differentiated
+    /// g(x_r, z) = z moved into the map frame.
+    #[test]
+    fn augmentation_matches_numerical_linearisation() {
+        let x = DVector::from_vec(vec![1.0, 0.5, -0.6, 1.0, 3.0]);
+        let p = spd(5);
+        let z = Line::new(0.7, 1.5);
+        let r = Matrix2::new(2e-4, 3e-5, 3e-5, 1e-4);
+        let mut ekf = ekf_with(x.clone(), p.clone());
+        ekf.add_lines(&[(z, r)]);
+        // Stacked input (state, z) with block-diagonal covariance.
+        let mut input = DVector::zeros(7);
+        input.rows_mut(0, 5).copy_from(&x);
+        input[5] = z.alpha;
+        input[6] = z.r;
+        let mut cov = DMatrix::zeros(7, 7);
+        cov.view_mut((0, 0), (5, 5)).copy_from(&p);
+        cov.view_mut((5, 5), (2, 2)).copy_from(&DMatrix::from_column_slice(2, 2, r.as_slice()));
+        let augment = |s: &DVector<f64>| {
+            let pose = Pose2::new(s[0], s[1], s[2]);
+            let (line, _) = Line { alpha: s[5], r: s[6] }.to_parent(pose);
+            let mut out = DVector::zeros(7);
+            out.rows_mut(0, 5).copy_from(&s.rows(0, 5));
+            out[5] = line.alpha;
+            out[6] = line.r;
+            out
+        };
+        let j = numeric(&augment, &input, &[2, 3, 5]);
+        let expected = &j * cov * j.transpose();
+        assert!((&ekf.p - &expected).abs().max() < 1e-8, "{}", &ekf.p - &expected);
+    }
+
+    /// The sparse batch update equals the textbook dense EKF update
+    /// K = P Hᵀ (H P Hᵀ + R)⁻¹, x ← x + K ν, P ← (I − K H) P, with H from numerical
+    /// differentiation of the observation model.
+    #[test]
+    fn sparse_update_matches_dense_textbook_update() {
+        let x = DVector::from_vec(vec![0.2, -0.3, 0.4, 0.5, 2.0, 2.0, 1.5, -2.5, 3.0]);
+        let p = spd(9);
+        let r = Matrix2::new(1e-4, 1e-5, 1e-5, 2e-4);
+        let pose = Pose2::new(x[0], x[1], x[2]);
+        // Observations of lines 0, 2 and 0 again, slightly off the prediction.
+        let slots = [0usize, 2, 0];
+        let observed: Vec<Line> = slots
+            .iter()
+            .enumerate()
+            .map(|(k, &slot)| {
+                let l = Line { alpha: x[3 + 2 * slot], r: x[4 + 2 * slot] };
+                let z = l.to_child(pose).0;
+                Line::new(z.alpha + 0.01 * k as f64, z.r - 0.02)
+            })
+            .collect();
+        let h_of = |s: &DVector<f64>| {
+            let pose = Pose2::new(s[0], s[1], s[2]);
+            let mut out = DVector::zeros(6);
+            for (k, &slot) in slots.iter().enumerate() {
+                let l = Line { alpha: s[3 + 2 * slot], r: s[4 + 2 * slot] };
+                let z = l.to_child(pose).0;
+                out[2 * k] = z.alpha;
+                out[2 * k + 1] = z.r;
+            }
+            out
+        };
+        let h = numeric(&h_of, &x, &[0, 2, 4]);
+        let predicted = h_of(&x);
+        let nu = DVector::from_fn(6, |i, _| {
+            let z = observed[i / 2];
+            let d = if i % 2 == 0 { z.alpha - predicted[i] } else { z.r - predicted[i] };
+            if i % 2 == 0 {
+                wrap_angle(d)
+            } else {
+                d
+            }
+        });
+        let mut big_r = DMatrix::zeros(6, 6);
+        for k in 0..3 {
+            big_r.view_mut((2 * k, 2 * k), (2, 2)).copy_from(&DMatrix::from_column_slice(2, 2, r.as_slice()));
+        }
+        let s = &h * &p * h.transpose() + big_r;
+        let k = &p * h.transpose() * s.try_inverse().unwrap();
+        let x_expected = &x + &k * nu;
+        let p_expected = (DMatrix::identity(9, 9) - &k * &h) * &p;
+
+        let mut ekf = ekf_with(x.clone(), p.clone());
+        let pairings: Vec<Pairing> =
+            slots.iter().zip(&observed).map(|(&slot, &z)| Pairing { slot, observed: z, noise: r }).collect();
+        ekf.update(&pairings).unwrap();
+        assert!((&ekf.x - &x_expected).abs().max() < 1e-7, "{}", &ekf.x - &x_expected);
+        assert!((&ekf.p - &p_expected).abs().max() < 1e-7, "{}", &ekf.p - &p_expected);
+    }
+}

@@ -169,3 +169,48 @@ impl Estimator for SimplifiedEkf {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector2;
+
+    /// The localisation step is the robot-only EKF update with the map line's uncertainty added
+    /// to the observation noise, and the mapping step the fusion of two independent estimates.
+    #[test]
+    fn update_follows_the_papers_two_steps() {
+        let mut ekf = SimplifiedEkf::new();
+        ekf.pose = Pose2::new(0.5, -0.2, 0.3);
+        ekf.p_rr = Matrix3::new(4e-3, 1e-3, 2e-4, 1e-3, 3e-3, -1e-4, 2e-4, -1e-4, 1e-3);
+        let c_line = Matrix2::new(2e-4, 5e-5, 5e-5, 3e-4);
+        ekf.lines.push((Line::new(0.4, 3.0), c_line));
+        let r = Matrix2::new(1e-4, 0.0, 0.0, 1e-4);
+        let observed = Line::new(0.12, 2.3);
+        let (pose0, p0) = (ekf.pose, ekf.p_rr);
+        let m = observation_model(pose0, ekf.lines[0].0, observed, r);
+        ekf.update(&[Pairing { slot: 0, observed, noise: r }]).unwrap();
+
+        let r_loc = m.noise + m.h_line * c_line * m.h_line.transpose();
+        let s = m.h_pose * p0 * m.h_pose.transpose() + r_loc;
+        let k = p0 * m.h_pose.transpose() * s.try_inverse().unwrap();
+        let dx = k * m.innovation;
+        let expected = Pose2::new(pose0.x + dx[0], pose0.y + dx[1], pose0.phi + dx[2]);
+        assert!((ekf.pose.to_vector() - expected.to_vector()).norm() < 1e-12);
+        let p_expected = (Matrix3::identity() - k * m.h_pose) * p0;
+        assert!((ekf.p_rr - p_expected).norm() < 1e-12);
+
+        // Mapping: the observation moved into the map with the updated pose, fused.
+        let mut reference = SimplifiedEkf::new();
+        reference.pose = ekf.pose;
+        reference.p_rr = ekf.p_rr;
+        let (z_map, c_z) = reference.observation_in_map(observed, &r);
+        let (l0, _) = (Line::new(0.4, 3.0), c_line);
+        let gain = c_line * (c_line + c_z).try_inverse().unwrap();
+        let step = gain * Vector2::new(wrap_angle(z_map.alpha - l0.alpha), z_map.r - l0.r);
+        let (line, c) = ekf.lines[0];
+        assert!((line.alpha - (l0.alpha + step[0])).abs() < 1e-12);
+        assert!((line.r - (l0.r + step[1])).abs() < 1e-12);
+        assert!(c.determinant() < c_line.determinant());
+        assert_eq!(ekf.robot_line_covariance(0), Matrix3x2::zeros());
+    }
+}
