@@ -5,24 +5,33 @@
 //! 1. **Merge.** Every valid reading of every scan (no return, NaN, ±inf, and ranges outside
 //!    `[range_min, range_max]` are dropped, as [`crate::sensor::LaserScan::valid_range`] does)
 //!    becomes a robot-frame point that remembers its own beam direction and range. The scans are
-//!    merged into one sequence ordered by bearing around the robot origin, keeping each scan's
-//!    own beam order. When the scans together cover the full circle the sequence is cyclic: the
-//!    last point is followed by the first, so the wall behind the robot, where the sequence
-//!    starts, is not cut in two.
+//!    merged into one sequence ordered by the robot-frame bearing of the beams, keeping each
+//!    scan's own beam order; where two scanners look along the same direction (the front and
+//!    rear LMS200 at ±90°) the points are ordered counter-clockwise around the robot origin.
+//!    When the scans together cover the full circle the sequence is cyclic: the last point is
+//!    followed by the first, so the wall behind the robot, where the sequence starts, is not cut
+//!    in two. Trigonometry is cached per scanner geometry: no `sin`/`cos` per beam per call.
 //! 2. **Breakpoints** (G. A. Borges, M.-J. Aldon, *Line extraction in 2D range images for mobile
 //!    robotics*, J. Intell. Robot. Syst. 40, 2004, eq. 14): consecutive points pₙ₋₁, pₙ are in
-//!    different clusters when ‖pₙ − pₙ₋₁‖ > ρₙ₋₁·sin Δφ / sin(λ − Δφ) + k·σ_ρ, Δφ being the angle
-//!    between them seen from pₙ₋₁'s sensor (a multiple of the beam step when beams in between are
-//!    invalid; Δφ ≥ λ always breaks).
+//!    different clusters when ‖pₙ − pₙ₋₁‖ > ρₙ₋₁·sin Δφ / sin(λ − Δφ) + k·σ_ρ, Δφ being the beam
+//!    step (a multiple of it when beams in between are invalid; Δφ ≥ λ always breaks). Between
+//!    points of two scanners Δφ is the angle between their beams, and the baseline between the
+//!    sensors adds baseline / sin λ.
 //! 3. **Split** each cluster by iterative end-point fit (split-and-merge, Pavlidis & Horowitz 1974)
 //!    at the point farthest from the chord while it is farther than `split_distance`. The split
-//!    point is given to the side whose chord it lies closer to: no point is thrown away.
-//! 4. **Fit** each piece by weighted least squares in polar form with its (α, r) covariance
-//!    propagated from every point's own radial/bearing covariance (see `fit`), then **merge**
-//!    adjacent pieces of a cluster whose lines pass the χ² collinearity test (2 dof).
+//!    point goes to the side whose chord it lies closer to, and after fitting the points next to
+//!    each boundary move to the line they lie closer to: no point is thrown away at a split.
+//! 4. **Fit** each piece by weighted least squares in polar form (Arras & Siegwart 1997, with the
+//!    weights of Pfister et al. 2003) and **merge** adjacent pieces of a cluster whose lines pass
+//!    the χ² collinearity test (2 dof). Up to two end points farther than `trim_sigma`·σ from
+//!    their line are trimmed (and may join the neighbouring segment): a corner sample of the next
+//!    wall would otherwise bias a line known to millimetres.
 //! 5. Keep segments with at least `min_points` points and `min_length` metres between their
-//!    endpoints (first and last point projected on the line); record **corners** between
+//!    endpoints (first and last point projected on the line), each with its (α, r) covariance
+//!    propagated from every point's own radial/bearing covariance; record **corners** between
 //!    consecutive segments whose endpoints are close and whose lines intersect near both.
+//!
+//! Frames: everything in and out is in the robot frame. Units: metres, radians.
 
 mod fit;
 mod order;
@@ -30,9 +39,9 @@ mod order;
 use crate::features::{Corner, Extraction, LineObservation};
 use crate::geometry::Line;
 use crate::sensor::ScanSet;
-use fit::{collinearity_chi2, fit_line, LineFit, ScanPoint};
+use fit::{collinearity_chi2, fit_line, line_covariance, LineFit, ScanPoint};
 use nalgebra::{Matrix2, Point2};
-use order::{merge_runs, pseudo_angle, push_runs, SetGeometry};
+use order::{merge_runs, push_runs, SetGeometry};
 
 /// Parameters of the extractor. The defaults suit two SICK LMS200s (σ_ρ ≈ 10 mm, 0.5°–2°) and
 /// the 1° CARMEN logs of indoor robots.
@@ -114,6 +123,8 @@ pub struct Extractor {
     raw: Vec<ScanPoint>,
     keys: Vec<f64>,
     runs: Vec<(usize, usize)>,
+    /// Indices into `raw` in merged (bearing) order.
+    order: Vec<u32>,
     /// The merged, bearing-ordered sequence (rotated to start at a breakpoint when cyclic).
     points: Vec<ScanPoint>,
     /// `breaks[i]`: a breakpoint between point i − 1 (cyclically) and point i.
@@ -121,7 +132,11 @@ pub struct Extractor {
     stack: Vec<(usize, usize)>,
     pieces: Vec<Piece>,
     /// Point ranges of the segments written out.
-    kept: Vec<(usize, usize)>,
+    kept: Vec<(usize, usize, LineFit)>,
+    /// sin(corner_min_angle).
+    min_corner_sine: f64,
+    /// Some scan of the current set has σ_θ > 0 (points carry a tangential variance).
+    bearing_noise: bool,
 }
 
 impl Default for Extractor {
@@ -168,11 +183,14 @@ impl Extractor {
             raw: Vec::new(),
             keys: Vec::new(),
             runs: Vec::new(),
+            order: Vec::new(),
             points: Vec::new(),
             breaks: Vec::new(),
             stack: Vec::new(),
             pieces: Vec::new(),
             kept: Vec::new(),
+            bearing_noise: false,
+            min_corner_sine: config.corner_min_angle.min(std::f64::consts::FRAC_PI_2).sin(),
         }
     }
 
@@ -198,7 +216,7 @@ impl Extractor {
         out.points.clear();
         out.point_segment.clear();
         self.collect_points(scans);
-        let n = self.points.len();
+        let n = self.order.len();
         if n == 0 {
             return;
         }
@@ -207,14 +225,13 @@ impl Extractor {
 
         self.pieces.clear();
         if cyclic && !self.breaks.iter().any(|&b| b) {
+            self.gather_points(0);
             self.extract_closed_loop();
         } else {
-            if cyclic {
-                // Start the sequence at a breakpoint so that every cluster is a plain range.
-                let first_break = self.breaks.iter().position(|&b| b).unwrap_or(0);
-                self.points.rotate_left(first_break);
-                self.breaks.rotate_left(first_break);
-            }
+            // Start the sequence at a breakpoint so that every cluster is a plain range.
+            let first_break = if cyclic { self.breaks.iter().position(|&b| b).unwrap_or(0) } else { 0 };
+            self.gather_points(first_break);
+            self.breaks.rotate_left(first_break);
             self.breaks[0] = true;
             let mut start = 0;
             for i in 1..=n {
@@ -227,35 +244,52 @@ impl Extractor {
         self.write_output(cyclic, out);
     }
 
-    /// Step 1: valid readings to robot-frame points, merged in bearing order.
+    /// Step 1: valid readings to robot-frame points (per scan, in sweep order, each with the
+    /// same-scan breakpoint test against the previous valid reading), and their merged order.
     fn collect_points(&mut self, scans: &ScanSet) {
         self.geometry.update(scans, self.config.breakpoint_lambda);
         self.noise.clear();
         self.raw.clear();
         self.keys.clear();
         self.runs.clear();
-        self.points.clear();
-        let (rc, rs) = self.geometry.seam_rotation;
+        self.order.clear();
+        self.bearing_noise = false;
+        let sigma_factor = self.config.breakpoint_sigma_factor;
         for (index, (scan, geometry)) in scans.scans.iter().zip(&self.geometry.scans).enumerate() {
             let sigma_range = if scan.sigma_range.is_finite() { scan.sigma_range.abs() } else { 0.0 };
             let sigma_bearing = if scan.sigma_bearing.is_finite() { scan.sigma_bearing.abs() } else { 0.0 };
             self.noise.push(ScanNoise { sigma_range });
-            if !geometry.usable {
+            if !geometry.usable || index > usize::from(u16::MAX) {
                 continue;
             }
             let var_radial = sigma_range * sigma_range;
             let var_bearing = sigma_bearing * sigma_bearing;
+            self.bearing_noise |= var_bearing > 0.0;
+            let noise_margin = sigma_factor * sigma_range;
             let (ox, oy) = geometry.origin;
             let (range_min, range_max) = (scan.range_min, scan.range_max);
             let run_start = self.raw.len();
-            let mut push = |beam: usize, reading: Option<f64>| {
-                let Some(range) = reading else { return };
+            // The previous valid reading of this scan: (x, y, range, beam).
+            let mut previous: Option<(f64, f64, f64, usize)> = None;
+            let count = scan.ranges.len();
+            let forward = scan.angle_increment > 0.0;
+            for k in 0..count {
+                let beam = if forward { k } else { count - 1 - k };
+                let Some(range) = scan.ranges[beam] else { continue };
                 // NaN fails both comparisons; ±inf fails one of them.
                 if !(range >= range_min && range <= range_max && range.is_finite()) {
-                    return;
+                    continue;
                 }
                 let (c, s) = geometry.directions[beam];
                 let (x, y) = (ox + range * c, oy + range * s);
+                // Borges & Aldon (2004): break when ‖pₙ − pₙ₋₁‖ > ρₙ₋₁·sin Δφ / sin(λ − Δφ) + kσ.
+                let break_before = previous.is_none_or(|(px, py, prange, pbeam)| {
+                    geometry.break_factor.get(beam.abs_diff(pbeam)).is_none_or(|&factor| {
+                        let d_max = prange * factor + noise_margin;
+                        (x - px) * (x - px) + (y - py) * (y - py) > d_max * d_max
+                    })
+                });
+                previous = Some((x, y, range, beam));
                 self.raw.push(ScanPoint {
                     x,
                     y,
@@ -264,36 +298,43 @@ impl Extractor {
                     range,
                     var_radial,
                     var_tangential: range * range * var_bearing,
-                    scan: index as u32,
                     beam: beam as u32,
+                    scan: index as u16,
+                    break_before,
                 });
-                self.keys.push(pseudo_angle(rc * x + rs * y, rc * y - rs * x));
-            };
-            if scan.angle_increment > 0.0 {
-                for (beam, &reading) in scan.ranges.iter().enumerate() {
-                    push(beam, reading);
-                }
-            } else {
-                for (beam, &reading) in scan.ranges.iter().enumerate().rev() {
-                    push(beam, reading);
-                }
+                self.keys.push(geometry.keys[beam]);
             }
             push_runs(&self.keys, run_start, self.raw.len(), &mut self.runs);
         }
-        merge_runs(&self.raw, &self.keys, &mut self.runs, &mut self.points);
+        merge_runs(&self.raw, &self.keys, &mut self.runs, &mut self.order);
     }
 
-    /// Step 2: the adaptive breakpoint test between every consecutive pair (and the wrap pair
-    /// when cyclic).
+    /// The merged sequence as points, starting at merged position `start`.
+    fn gather_points(&mut self, start: usize) {
+        self.points.clear();
+        let (head, tail) = self.order.split_at(start);
+        self.points.extend(tail.iter().chain(head).map(|&i| self.raw[i as usize]));
+    }
+
+    /// The fit of points `[lo, hi)` used while deciding splits, merges and trims.
+    #[inline]
+    fn fast_fit(&self, lo: usize, hi: usize) -> Option<LineFit> {
+        fit_line(&self.points[lo..hi], self.bearing_noise)
+    }
+
+    /// Step 2: the breakpoint flag between every consecutive pair of the merged order (and the
+    /// wrap pair when cyclic). Consecutive readings of one scan were tested while collecting.
     fn find_breaks(&mut self, cyclic: bool) {
-        let n = self.points.len();
+        let n = self.order.len();
         self.breaks.clear();
         self.breaks.resize(n, true);
-        for i in 1..n {
-            self.breaks[i] = self.is_break(&self.points[i - 1], &self.points[i]);
-        }
-        if cyclic {
-            self.breaks[0] = self.is_break(&self.points[n - 1], &self.points[0]);
+        for i in 0..n {
+            if i == 0 && !cyclic {
+                continue;
+            }
+            let (a, b) = (self.order[if i == 0 { n - 1 } else { i - 1 }], self.order[i]);
+            let (pa, pb) = (&self.raw[a as usize], &self.raw[b as usize]);
+            self.breaks[i] = if b == a + 1 && pa.scan == pb.scan { pb.break_before } else { self.is_break(pa, pb) };
         }
     }
 
@@ -399,7 +440,7 @@ impl Extractor {
                     continue;
                 }
             }
-            let fit = fit_line(&self.points[s..=e]);
+            let fit = self.fast_fit(s, e + 1);
             self.pieces.push(Piece { lo: s, hi: e + 1, fit, stale: false });
         }
 
@@ -413,14 +454,9 @@ impl Extractor {
             let (current, next) = (self.pieces[write], self.pieces[read]);
             let lines = current.hi - current.lo >= min_line && next.hi - next.lo >= min_line;
             let merged = match (current.fit, next.fit) {
-                (Some(a), Some(b)) if lines && collinearity_chi2(&a, &b) <= self.config.merge_chi2 => {
-                    fit_line(&self.points[current.lo..next.hi]).map(|fit| Piece {
-                        lo: current.lo,
-                        hi: next.hi,
-                        fit: Some(fit),
-                        stale: false,
-                    })
-                }
+                (Some(a), Some(b)) if lines && collinearity_chi2(&a, &b) <= self.config.merge_chi2 => self
+                    .fast_fit(current.lo, next.hi)
+                    .map(|fit| Piece { lo: current.lo, hi: next.hi, fit: Some(fit), stale: false }),
                 _ => None,
             };
             match merged {
@@ -489,7 +525,7 @@ impl Extractor {
                 continue;
             }
             if piece.stale {
-                piece.fit = fit_line(&self.points[piece.lo..piece.hi]);
+                piece.fit = self.fast_fit(piece.lo, piece.hi);
                 piece.stale = false;
             }
             self.pieces[write] = piece;
@@ -521,7 +557,7 @@ impl Extractor {
                 end -= 1;
             }
             if (start, end) != (piece.lo, piece.hi) {
-                self.pieces[j] = Piece { lo: start, hi: end, fit: fit_line(&self.points[start..end]), stale: false };
+                self.pieces[j] = Piece { lo: start, hi: end, fit: self.fast_fit(start, end), stale: false };
             }
         }
         for j in first..self.pieces.len() {
@@ -537,7 +573,7 @@ impl Extractor {
                 end += 1;
             }
             if (start, end) != (piece.lo, piece.hi) {
-                self.pieces[j] = Piece { lo: start, hi: end, fit: fit_line(&self.points[start..end]), stale: false };
+                self.pieces[j] = Piece { lo: start, hi: end, fit: self.fast_fit(start, end), stale: false };
             }
         }
     }
@@ -548,25 +584,26 @@ impl Extractor {
         out.point_segment.resize(self.points.len(), None);
         self.kept.clear();
         for piece in &self.pieces {
-            let Some(fit) = piece.fit else { continue };
             let count = piece.hi - piece.lo;
-            if count < self.config.min_points {
+            if piece.fit.is_none() || count < self.config.min_points {
                 continue;
             }
+            let Some(fit) = piece.fit else { continue };
             let (first, last) = (&self.points[piece.lo], &self.points[piece.hi - 1]);
             let a = fit.project(first.x, first.y);
             let b = fit.project(last.x, last.y);
-            if (b.0 - a.0).hypot(b.1 - a.1) < self.config.min_length {
+            if (b.0 - a.0).powi(2) + (b.1 - a.1).powi(2) < self.config.min_length * self.config.min_length {
                 continue;
             }
             let index = out.segments.len();
-            self.kept.push((piece.lo, piece.hi));
+            self.kept.push((piece.lo, piece.hi, fit));
+            let cov = line_covariance(&self.points[piece.lo..piece.hi], &fit, self.bearing_noise);
             for label in &mut out.point_segment[piece.lo..piece.hi] {
                 *label = Some(index);
             }
             out.segments.push(LineObservation {
-                line: Line::new(fit.alpha, fit.r),
-                covariance: Matrix2::new(fit.cov[0], fit.cov[1], fit.cov[1], fit.cov[2]),
+                line: Line::new(fit.alpha(), fit.r),
+                covariance: Matrix2::new(cov[0], cov[1], cov[1], cov[2]),
                 endpoints: [Point2::new(a.0, a.1), Point2::new(b.0, b.1)],
                 num_points: count,
             });
@@ -583,11 +620,13 @@ impl Extractor {
             let continuous = (1..=gap).all(|k| !self.breaks[(end_of_first + k) % n]);
             let limit = if gap <= 1 + MAX_TRIM && continuous {
                 let (a, b) = (&self.points[end_of_first], &self.points[start_of_second]);
-                self.config.corner_distance.max(1.5 * (b.x - a.x).hypot(b.y - a.y))
+                self.config.corner_distance.max(1.5 * ((b.x - a.x).powi(2) + (b.y - a.y).powi(2)).sqrt())
             } else {
                 self.config.corner_distance
             };
-            if let Some(point) = self.corner_between(&out.segments[i], &out.segments[j], limit) {
+            if let Some(point) =
+                self.corner_between(&out.segments[i], &out.segments[j], &self.kept[i].2, &self.kept[j].2, limit)
+            {
                 out.corners.push(Corner { first: i, second: j, point });
             }
         }
@@ -596,19 +635,27 @@ impl Extractor {
     /// The corner where `first`'s end meets `second`'s start, if they meet: the endpoints within
     /// `limit` of each other, the lines at least `corner_min_angle` apart, and their intersection
     /// within `limit` of both endpoints.
-    fn corner_between(&self, first: &LineObservation, second: &LineObservation, limit: f64) -> Option<Point2<f64>> {
+    fn corner_between(
+        &self,
+        first: &LineObservation,
+        second: &LineObservation,
+        first_fit: &LineFit,
+        second_fit: &LineFit,
+        limit: f64,
+    ) -> Option<Point2<f64>> {
         let (end, start) = (first.endpoints[1], second.endpoints[0]);
-        if (end - start).norm() > limit {
+        if (end - start).norm_squared() > limit * limit {
             return None;
         }
-        let (n1, n2) = (first.line.normal(), second.line.normal());
-        let det = n1.x * n2.y - n1.y * n2.x; // sin of the angle between the lines
-        if det.abs() < self.config.corner_min_angle.sin() {
+        let (n1, n2) = (first_fit, second_fit);
+        let det = n1.nx * n2.ny - n1.ny * n2.nx; // sin of the angle between the lines
+        if det.abs() < self.min_corner_sine {
             return None;
         }
-        let (r1, r2) = (first.line.r, second.line.r);
-        let point = Point2::new((r1 * n2.y - r2 * n1.y) / det, (n1.x * r2 - n2.x * r1) / det);
-        ((point - end).norm() <= limit && (point - start).norm() <= limit).then_some(point)
+        let (r1, r2) = (n1.r, n2.r);
+        let point = Point2::new((r1 * n2.ny - r2 * n1.ny) / det, (n1.nx * r2 - n2.nx * r1) / det);
+        ((point - end).norm_squared() <= limit * limit && (point - start).norm_squared() <= limit * limit)
+            .then_some(point)
     }
 }
 
@@ -651,11 +698,11 @@ fn chord_distance(points: &[ScanPoint], a: usize, b: usize, k: usize) -> f64 {
     let (pa, pb, pk) = (&points[a], &points[b], &points[k]);
     let (dx, dy) = (pb.x - pa.x, pb.y - pa.y);
     let (qx, qy) = (pk.x - pa.x, pk.y - pa.y);
-    let len = dx.hypot(dy);
-    if len > 1e-12 {
-        (dx * qy - dy * qx).abs() / len
+    let len2 = dx * dx + dy * dy;
+    if len2 > 1e-24 {
+        (dx * qy - dy * qx).abs() / len2.sqrt()
     } else {
-        qx.hypot(qy)
+        (qx * qx + qy * qy).sqrt()
     }
 }
 

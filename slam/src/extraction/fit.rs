@@ -11,9 +11,6 @@
 //! direction, so the radial direction of its error is right even when the sensor is not at the
 //! robot origin.
 
-use crate::geometry::wrap_angle;
-use std::f64::consts::PI;
-
 /// One valid reading turned into a robot-frame point, with what its covariance needs.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct ScanPoint {
@@ -29,10 +26,12 @@ pub(crate) struct ScanPoint {
     pub var_radial: f64,
     /// Tangential variance (ρ·σ_θ)², m².
     pub var_tangential: f64,
-    /// Index of the scan in the set.
-    pub scan: u32,
     /// Beam index in its scan.
     pub beam: u32,
+    /// Index of the scan in the set.
+    pub scan: u16,
+    /// Breakpoint between this point and the previous valid reading of the same scan.
+    pub break_before: bool,
 }
 
 impl ScanPoint {
@@ -41,12 +40,23 @@ impl ScanPoint {
     /// all the weight (the floor only changes the weights; the propagated covariance stays exact).
     #[inline]
     pub fn normal_variance(&self, nx: f64, ny: f64) -> f64 {
+        self.normal_variance_with::<true>(nx, ny)
+    }
+
+    /// [`ScanPoint::normal_variance`], skipping the bearing term when `BEARING` is false (every
+    /// scan has σ_θ = 0, the usual case).
+    #[inline(always)]
+    fn normal_variance_with<const BEARING: bool>(&self, nx: f64, ny: f64) -> f64 {
         let c = nx * self.ux + ny * self.uy;
         let c2 = c * c;
-        let total = self.var_radial + self.var_tangential;
-        (self.var_radial * c2 + self.var_tangential * (1.0 - c2))
-            .max(MIN_NORMAL_VARIANCE_RATIO * total)
-            .max(MIN_NORMAL_VARIANCE)
+        if BEARING {
+            let total = self.var_radial + self.var_tangential;
+            (self.var_radial * c2 + self.var_tangential * (1.0 - c2))
+                .max(MIN_NORMAL_VARIANCE_RATIO * total)
+                .max(MIN_NORMAL_VARIANCE)
+        } else {
+            (self.var_radial * c2.max(MIN_NORMAL_VARIANCE_RATIO)).max(MIN_NORMAL_VARIANCE)
+        }
     }
 }
 
@@ -56,18 +66,24 @@ const MIN_NORMAL_VARIANCE_RATIO: f64 = 0.01;
 /// Absolute floor on a point's normal variance, m² (keeps σ = 0 scans finite).
 const MIN_NORMAL_VARIANCE: f64 = 1e-14;
 
-/// A fitted line with its covariance.
+/// A fitted line: what later steps need to use it, and to propagate its covariance.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct LineFit {
-    /// Normal direction, radians in (-π, π].
-    pub alpha: f64,
-    /// Distance from the robot origin, metres, ≥ 0.
-    pub r: f64,
-    /// Covariance entries (σ_αα, σ_αr, σ_rr).
-    pub cov: [f64; 3],
     /// Unit normal (cos α, sin α).
     pub nx: f64,
     pub ny: f64,
+    /// Distance from the robot origin, metres, ≥ 0.
+    pub r: f64,
+    /// The normal the weights were computed with (the chord's).
+    weight_nx: f64,
+    weight_ny: f64,
+    /// Weighted centroid p̄.
+    cx: f64,
+    cy: f64,
+    /// Σ wᵢ.
+    w_sum: f64,
+    /// R = λ_max − λ_min of the weighted scatter: Σ wᵢ (eᵢ² − dᵢ²).
+    spread: f64,
 }
 
 impl LineFit {
@@ -77,21 +93,46 @@ impl LineFit {
         let d = self.nx * x + self.ny * y - self.r;
         (x - d * self.nx, y - d * self.ny)
     }
+
+    /// α, radians in (-π, π].
+    pub fn alpha(&self) -> f64 {
+        self.ny.atan2(self.nx)
+    }
+
+    /// t·p̄ with t = (−sin α, cos α): the abscissa of the centroid along the line.
+    #[inline]
+    fn centroid_abscissa(&self) -> f64 {
+        -self.ny * self.cx + self.nx * self.cy
+    }
+
+    /// The information-form covariance (σ_αα, σ_αr, σ_rr) = (1/R, m/R, 1/W + m²/R), m = t·p̄:
+    /// what [`line_covariance`] gives when each weight is exactly the inverse normal variance and
+    /// the points' tangential offsets are neglected. Costs nothing; used for the merge tests.
+    pub fn approximate_covariance(&self) -> [f64; 3] {
+        let m = self.centroid_abscissa();
+        let inv = 1.0 / self.spread;
+        [inv, m * inv, 1.0 / self.w_sum + m * m * inv]
+    }
 }
 
-/// Weighted least-squares line through `points` with its first-order (α, r) covariance; `None`
-/// when there are fewer than two points or the points do not define a direction (all coincide).
+/// Weighted least-squares line through `points`; `None` when there are fewer than two points or
+/// they do not define a direction (all coincide, or spread isotropically).
 ///
 /// Fit (Arras & Siegwart 1997, eq. 6–7): with weights wᵢ, weighted mean p̄ and centred scatter
 /// M = Σ wᵢ (pᵢ − p̄)(pᵢ − p̄)ᵀ, α = ½·atan2(−2M_xy, M_yy − M_xx) and r = (cos α, sin α)·p̄
 /// (flipped to r ≥ 0). Weights wᵢ = 1 / (n₀ᵀ Cᵢ n₀) use the normal n₀ of the chord through the
 /// first and last point (Pfister et al. 2003, eq. 14, with the chord as the initial guess).
-///
-/// Covariance: C_αr = Σᵢ Jᵢ Cᵢ Jᵢᵀ with Jᵢ = ∂(α, r)/∂pᵢ from the implicit-function theorem on
-/// the normal equation G(α) = Σ wᵢ dᵢ eᵢ = 0 (dᵢ, eᵢ the normal and tangential offsets of pᵢ
-/// from p̄): ∂α/∂pᵢ = −wᵢ (eᵢ n + dᵢ t) / R with R = Σ wᵢ (eᵢ² − dᵢ²) = √((M_xx − M_yy)² + 4M_xy²),
-/// and ∂r/∂pᵢ = (wᵢ / W) n + (t·p̄) ∂α/∂pᵢ. Weights are held fixed in the derivative.
-pub(crate) fn fit_line(points: &[ScanPoint]) -> Option<LineFit> {
+/// The normal comes from the half-angle formulas, without trigonometric calls.
+/// `bearing_noise` false promises that every point has `var_tangential == 0`.
+pub(crate) fn fit_line(points: &[ScanPoint], bearing_noise: bool) -> Option<LineFit> {
+    if bearing_noise {
+        fit_line_with::<true>(points)
+    } else {
+        fit_line_with::<false>(points)
+    }
+}
+
+fn fit_line_with<const BEARING: bool>(points: &[ScanPoint]) -> Option<LineFit> {
     let (first, last) = (points.first()?, points.last()?);
     if points.len() < 2 {
         return None;
@@ -106,11 +147,11 @@ pub(crate) fn fit_line(points: &[ScanPoint]) -> Option<LineFit> {
         (first.ux, first.uy)
     };
 
-    // Pass 1: weighted moments about the first point (shifted for numerical stability).
+    // Weighted moments about the first point (shifted for numerical stability).
     let (ox, oy) = (first.x, first.y);
     let (mut w_sum, mut sx, mut sy, mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
     for p in points {
-        let w = 1.0 / p.normal_variance(n0x, n0y);
+        let w = 1.0 / p.normal_variance_with::<BEARING>(n0x, n0y);
         let (qx, qy) = (p.x - ox, p.y - oy);
         let (wx, wy) = (w * qx, w * qy);
         w_sum += w;
@@ -120,72 +161,130 @@ pub(crate) fn fit_line(points: &[ScanPoint]) -> Option<LineFit> {
         syy += wy * qy;
         sxy += wx * qy;
     }
+    let moments = Moments { w_sum, sx, sy, sxx, syy, sxy };
+    line_from_moments(&moments, (ox, oy), (n0x, n0y), 1e-12 * (moments.sxx + moments.syy).max(0.0))
+}
+
+/// Weighted sums Σw, Σwx, Σwy, Σwx², Σwy², Σwxy about some origin.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Moments {
+    w_sum: f64,
+    sx: f64,
+    sy: f64,
+    sxx: f64,
+    syy: f64,
+    sxy: f64,
+}
+
+/// The line of weighted moments taken about `origin` (Arras & Siegwart 1997, eq. 6–7); `None`
+/// when the centred scatter has no direction (spread ≤ `tolerance`). `weight_normal` is recorded
+/// for [`line_covariance`].
+fn line_from_moments(
+    moments: &Moments,
+    origin: (f64, f64),
+    weight_normal: (f64, f64),
+    tolerance: f64,
+) -> Option<LineFit> {
+    let Moments { w_sum, sx, sy, sxx, syy, sxy } = *moments;
+    if w_sum.is_nan() || w_sum <= 0.0 {
+        return None;
+    }
+    let (ox, oy) = origin;
+    let (n0x, n0y) = weight_normal;
     let (mx, my) = (sx / w_sum, sy / w_sum);
     let m_xx = sxx - sx * mx;
     let m_yy = syy - sy * my;
     let m_xy = sxy - sx * my;
     // R = λ_max − λ_min of M: the curvature of the objective in α. Zero when all points coincide
     // (or are spread isotropically, which no line explains).
-    let spread = (m_xx - m_yy).hypot(2.0 * m_xy);
-    if !spread.is_finite() || spread <= 1e-12 * (m_xx + m_yy) || spread <= 1e-300 {
+    let (a, b) = (m_yy - m_xx, -2.0 * m_xy); // R·(cos 2α, sin 2α)
+    let spread = (a * a + b * b).sqrt();
+    if !spread.is_finite() || spread <= tolerance || spread <= 1e-300 {
         return None;
     }
-    let mut alpha = 0.5 * (-2.0 * m_xy).atan2(m_yy - m_xx);
-    let (mut s, mut c) = alpha.sin_cos();
+    // α = ½·atan2(b, a) ∈ (−π/2, π/2]: cos α = √((1 + cos 2α)/2) ≥ 0, sin α from sin 2α.
+    let (cos2, sin2) = (a / spread, b / spread);
+    let (mut c, mut s) = if cos2 >= 0.0 {
+        let c = (0.5 * (1.0 + cos2)).sqrt();
+        (c, 0.5 * sin2 / c)
+    } else {
+        let s = (0.5 * (1.0 - cos2)).sqrt().copysign(sin2);
+        let s = if sin2 == 0.0 { 1.0 } else { s };
+        (0.5 * sin2 / s, s)
+    };
     let (cx, cy) = (ox + mx, oy + my);
     let mut r = c * cx + s * cy;
     if r < 0.0 {
         r = -r;
-        alpha += PI;
-        s = -s;
         c = -c;
+        s = -s;
     }
-    alpha = wrap_angle(alpha);
-    let (tx, ty) = (-s, c);
-    let m_t = tx * cx + ty * cy;
+    Some(LineFit { nx: c, ny: s, r, weight_nx: n0x, weight_ny: n0y, cx, cy, w_sum, spread })
+}
 
-    // Pass 2: first-order propagation of each point's covariance.
-    let inv_spread = 1.0 / spread;
-    let inv_w = 1.0 / w_sum;
+/// First-order covariance (σ_αα, σ_αr, σ_rr) of `fit` over the same `points`, propagated from
+/// each point's own covariance Cᵢ = σ_ρ² uᵢuᵢᵀ + (ρσ_θ)² uᵢ⊥uᵢ⊥ᵀ (uᵢ its beam direction):
+/// C_αr = Σᵢ Jᵢ Cᵢ Jᵢᵀ with Jᵢ = ∂(α, r)/∂pᵢ from the implicit-function theorem on the normal
+/// equation G(α) = Σ wᵢ dᵢ eᵢ = 0 (dᵢ, eᵢ the normal and tangential offsets of pᵢ from p̄):
+/// ∂α/∂pᵢ = −wᵢ (eᵢ n + dᵢ t) / R with R = Σ wᵢ (eᵢ² − dᵢ²) = √((M_xx − M_yy)² + 4M_xy²), and
+/// ∂r/∂pᵢ = (wᵢ / W) n + (t·p̄) ∂α/∂pᵢ (Arras & Siegwart 1997, eq. 8–9, here for arbitrary
+/// per-point covariances). Weights are held fixed in the derivative.
+/// `bearing_noise` false promises that every point has `var_tangential == 0`.
+pub(crate) fn line_covariance(points: &[ScanPoint], fit: &LineFit, bearing_noise: bool) -> [f64; 3] {
+    if bearing_noise {
+        line_covariance_with::<true>(points, fit)
+    } else {
+        line_covariance_with::<false>(points, fit)
+    }
+}
+
+fn line_covariance_with<const BEARING: bool>(points: &[ScanPoint], fit: &LineFit) -> [f64; 3] {
+    let (c, s) = (fit.nx, fit.ny);
+    let (tx, ty) = (-s, c);
+    let inv_spread = 1.0 / fit.spread;
+    let inv_w = 1.0 / fit.w_sum;
     let (mut s_gg, mut s_gh, mut s_hh) = (0.0, 0.0, 0.0);
     for p in points {
-        let w = 1.0 / p.normal_variance(n0x, n0y);
-        let (qx, qy) = (p.x - cx, p.y - cy);
+        let w = 1.0 / p.normal_variance_with::<BEARING>(fit.weight_nx, fit.weight_ny);
+        let (qx, qy) = (p.x - fit.cx, p.y - fit.cy);
         let d = c * qx + s * qy;
         let e = tx * qx + ty * qy;
         // Beam direction u and its normal u⊥ in the (n, t) basis: n·u⊥ = −t·u, t·u⊥ = n·u.
         let nu = c * p.ux + s * p.uy;
         let tu = tx * p.ux + ty * p.uy;
         let k = w * inv_spread;
-        let g_u = -k * (e * nu + d * tu);
-        let g_v = -k * (d * nu - e * tu);
         let h = w * inv_w;
+        let g_u = -k * (e * nu + d * tu);
         let h_u = h * nu;
-        let h_v = -h * tu;
-        s_gg += p.var_radial * g_u * g_u + p.var_tangential * g_v * g_v;
-        s_gh += p.var_radial * g_u * h_u + p.var_tangential * g_v * h_v;
-        s_hh += p.var_radial * h_u * h_u + p.var_tangential * h_v * h_v;
+        let vg = p.var_radial * g_u;
+        s_gg += vg * g_u;
+        s_gh += vg * h_u;
+        s_hh += p.var_radial * h_u * h_u;
+        if BEARING {
+            let g_v = -k * (d * nu - e * tu);
+            let h_v = -h * tu;
+            s_gg += p.var_tangential * g_v * g_v;
+            s_gh += p.var_tangential * g_v * h_v;
+            s_hh += p.var_tangential * h_v * h_v;
+        }
     }
-    let cov = [s_gg, s_gh + m_t * s_gg, s_hh + 2.0 * m_t * s_gh + m_t * m_t * s_gg];
-    Some(LineFit { alpha, r, cov, nx: c, ny: s })
+    let m_t = fit.centroid_abscissa();
+    [s_gg, s_gh + m_t * s_gg, s_hh + 2.0 * m_t * s_gh + m_t * m_t * s_gg]
 }
 
 /// The χ² statistic (2 dof) of the hypothesis that two independently fitted lines are the same:
-/// Δᵀ (C₁ + C₂)⁻¹ Δ with Δ = (wrapped Δα, Δr). A line near the origin may come out with its
-/// normal flipped; the second line is then compared in its (α + π, −r) form. `INFINITY` when the
-/// summed covariance is singular.
+/// Δᵀ (C₁ + C₂)⁻¹ Δ with Δ = (wrapped Δα, Δr), on the approximate covariances. When the normals
+/// point opposite ways (a line near the origin) the second line is compared in its (α + π, −r)
+/// form. `INFINITY` when the summed covariance is singular.
 pub(crate) fn collinearity_chi2(a: &LineFit, b: &LineFit) -> f64 {
-    let mut d_alpha = wrap_angle(a.alpha - b.alpha);
-    let mut d_r = a.r - b.r;
-    let mut b_ar = b.cov[1];
-    if d_alpha.abs() > 0.5 * PI {
-        d_alpha = wrap_angle(d_alpha - PI);
-        d_r = a.r + b.r;
-        b_ar = -b_ar;
-    }
-    let s_aa = a.cov[0] + b.cov[0];
-    let s_ar = a.cov[1] + b_ar;
-    let s_rr = a.cov[2] + b.cov[2];
+    let (ca, cb) = (a.approximate_covariance(), b.approximate_covariance());
+    let cross = a.nx * b.ny - a.ny * b.nx; // sin(α_b − α_a)
+    let dot = a.nx * b.nx + a.ny * b.ny;
+    let (d_alpha, d_r, b_ar) =
+        if dot >= 0.0 { (-cross.atan2(dot), a.r - b.r, cb[1]) } else { (-(-cross).atan2(-dot), a.r + b.r, -cb[1]) };
+    let s_aa = ca[0] + cb[0];
+    let s_ar = ca[1] + b_ar;
+    let s_rr = ca[2] + cb[2];
     let det = s_aa * s_rr - s_ar * s_ar;
     if !det.is_finite() || det <= 0.0 {
         return f64::INFINITY;
@@ -196,11 +295,24 @@ pub(crate) fn collinearity_chi2(a: &LineFit, b: &LineFit) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::wrap_angle;
+    use std::f64::consts::PI;
 
     fn point(x: f64, y: f64, sensor: (f64, f64), var_radial: f64, var_tangential: f64) -> ScanPoint {
         let (dx, dy) = (x - sensor.0, y - sensor.1);
         let range = dx.hypot(dy);
-        ScanPoint { x, y, ux: dx / range, uy: dy / range, range, var_radial, var_tangential, scan: 0, beam: 0 }
+        ScanPoint {
+            x,
+            y,
+            ux: dx / range,
+            uy: dy / range,
+            range,
+            var_radial,
+            var_tangential,
+            scan: 0,
+            beam: 0,
+            break_before: false,
+        }
     }
 
     #[test]
@@ -214,11 +326,17 @@ mod tests {
                 point(r * n.0 + s * t.0, r * n.1 + s * t.1, (0.2, 0.0), 1e-4, 1e-6)
             })
             .collect();
-        let fit = fit_line(&pts).expect("fit");
-        assert!((wrap_angle(fit.alpha - alpha)).abs() < 1e-12, "{}", fit.alpha);
+        let fit = fit_line(&pts, true).expect("fit");
+        assert!((wrap_angle(fit.alpha() - alpha)).abs() < 1e-12, "{}", fit.alpha());
         assert!((fit.r - r).abs() < 1e-12, "{}", fit.r);
-        assert!(fit.cov[0] > 0.0 && fit.cov[2] > 0.0);
-        assert!(fit.cov[0] * fit.cov[2] >= fit.cov[1] * fit.cov[1]);
+        let cov = line_covariance(&pts, &fit, true);
+        assert!(cov[0] > 0.0 && cov[2] > 0.0);
+        assert!(cov[0] * cov[2] >= cov[1] * cov[1]);
+        // With negligible tangential noise the information form is nearly the exact one.
+        let approx = fit.approximate_covariance();
+        for k in 0..3 {
+            assert!((approx[k] - cov[k]).abs() <= 0.05 * cov[0].max(cov[2]), "{approx:?} vs {cov:?}");
+        }
     }
 
     /// The analytic Jacobian behind the covariance matches finite differences of the fit. With
@@ -232,7 +350,8 @@ mod tests {
             .iter()
             .map(|&(x, y)| point(x, y, sensor, var, var))
             .collect();
-        let fit = fit_line(&base).unwrap();
+        let fit = fit_line(&base, true).unwrap();
+        let analytic = line_covariance(&base, &fit, true);
         let h = 1e-7;
         let mut cov = [0.0; 3];
         for i in 0..base.len() {
@@ -246,16 +365,16 @@ mod tests {
                     plus[i].y += h;
                     minus[i].y -= h;
                 }
-                let (fp, fm) = (fit_line(&plus).unwrap(), fit_line(&minus).unwrap());
-                let da = wrap_angle(fp.alpha - fm.alpha) / (2.0 * h);
+                let (fp, fm) = (fit_line(&plus, true).unwrap(), fit_line(&minus, true).unwrap());
+                let da = wrap_angle(fp.alpha() - fm.alpha()) / (2.0 * h);
                 let dr = (fp.r - fm.r) / (2.0 * h);
                 cov[0] += var * da * da;
                 cov[1] += var * da * dr;
                 cov[2] += var * dr * dr;
             }
         }
-        let scale = fit.cov[0].abs().max(fit.cov[2].abs());
-        for (k, (numeric, analytic)) in cov.iter().zip(fit.cov).enumerate() {
+        let scale = analytic[0].abs().max(analytic[2].abs());
+        for (k, (numeric, analytic)) in cov.iter().zip(analytic).enumerate() {
             assert!(
                 (numeric - analytic).abs() < 1e-6 * scale,
                 "entry {k}: finite differences {numeric} vs analytic {analytic}"
@@ -266,18 +385,32 @@ mod tests {
     #[test]
     fn coincident_points_have_no_line() {
         let p = point(1.0, 1.0, (0.0, 0.0), 1e-4, 0.0);
-        assert!(fit_line(&[p, p, p]).is_none());
-        assert!(fit_line(&[p]).is_none());
-        assert!(fit_line(&[]).is_none());
+        assert!(fit_line(&[p, p, p], false).is_none());
+        assert!(fit_line(&[p], false).is_none());
+        assert!(fit_line(&[], false).is_none());
     }
 
     #[test]
     fn collinearity_handles_flipped_normals() {
-        let a = LineFit { alpha: 0.5 * PI, r: 0.01, cov: [1e-4, 0.0, 1e-4], nx: 0.0, ny: 1.0 };
-        // The same line seen with the opposite normal: (α + π, −r) ≈ (−π/2, 0.01 − 0.02).
-        let b = LineFit { alpha: -0.5 * PI + 0.001, r: 0.0, ..a };
-        assert!(collinearity_chi2(&a, &b) < 9.0);
-        let c = LineFit { alpha: 0.0, ..a };
+        let sensor = (0.0, -1.0);
+        let line = |alpha: f64, r: f64| {
+            let (n, t) = ((alpha.cos(), alpha.sin()), (-alpha.sin(), alpha.cos()));
+            let pts: Vec<_> = (0..6)
+                .map(|i| {
+                    let s = -1.0 + 0.4 * f64::from(i);
+                    point(r * n.0 + s * t.0, r * n.1 + s * t.1, sensor, 1e-4, 0.0)
+                })
+                .collect();
+            fit_line(&pts, true).unwrap()
+        };
+        // A line through the origin seen as (π/2, 0.001) and as (−π/2 + 0.001, 0.0005).
+        let a = line(0.5 * PI, 0.001);
+        let b = line(-0.5 * PI + 0.0005, 0.0);
+        assert!(b.ny < 0.0 || b.r < 1e-9);
+        assert!(collinearity_chi2(&a, &b) < 9.0, "{}", collinearity_chi2(&a, &b));
+        let c = line(0.0, 0.001);
         assert!(collinearity_chi2(&a, &c) > 1e3);
+        let d = line(0.5 * PI, 0.1);
+        assert!(collinearity_chi2(&a, &d) > 100.0);
     }
 }

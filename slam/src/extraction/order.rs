@@ -1,5 +1,6 @@
 //! Scan-set geometry cached between calls (beam directions in the robot frame, angular coverage,
-//! breakpoint factors) and the merge of several scans into one bearing-ordered point sequence.
+//! breakpoint factors, merge keys) and the merge of several scans into one bearing-ordered point
+//! sequence.
 //! Entry points: [`SetGeometry`], [`pseudo_angle`], [`merge_runs`].
 
 use super::fit::ScanPoint;
@@ -19,6 +20,8 @@ pub(crate) struct ScanGeometry {
     pub increment: f64,
     /// Robot-frame unit direction (cos, sin) of each beam, in beam order.
     pub directions: Vec<(f64, f64)>,
+    /// Pseudo-angle of each beam direction measured from the set's seam: the merge key.
+    pub keys: Vec<f64>,
     /// Borges & Aldon factor sin(gΔφ) / sin(λ − gΔφ) for a beam gap g (index g); past the end
     /// (gΔφ ≥ λ) a gap is always a breakpoint.
     pub break_factor: Vec<f64>,
@@ -83,7 +86,7 @@ pub(crate) struct SetGeometry {
     pub cyclic: bool,
     /// Rotation (cos ψ, sin ψ) applied before the pseudo-angle so that the sequence starts at the
     /// seam: the middle of the widest uncovered gap (or behind the robot for a cyclic set).
-    pub seam_rotation: (f64, f64),
+    seam_rotation: (f64, f64),
 }
 
 impl SetGeometry {
@@ -118,6 +121,9 @@ impl SetGeometry {
         let Some(&(first_start, first_len)) = intervals.first() else {
             self.cyclic = false;
             self.seam_rotation = (1.0, 0.0);
+            for g in &mut self.scans {
+                g.keys.clear();
+            }
             return;
         };
         // Sweep the sorted arcs once around, recording the widest gap.
@@ -138,6 +144,10 @@ impl SetGeometry {
         // Rotate by −(seam − π) so that the seam lands on the pseudo-angle discontinuity at ±π.
         let (s, c) = (seam - PI).sin_cos();
         self.seam_rotation = (c, s);
+        for g in &mut self.scans {
+            g.keys.clear();
+            g.keys.extend(g.directions.iter().map(|&(x, y)| pseudo_angle(c * x + s * y, c * y - s * x)));
+        }
     }
 }
 
@@ -158,25 +168,40 @@ pub(crate) fn pseudo_angle(x: f64, y: f64) -> f64 {
     }
 }
 
+/// Two merge keys closer than this are a tie (beams of two scanners along one direction).
+const KEY_TIE: f64 = 1e-9;
+
+/// True when point `a` comes before point `b` in the merged order: by beam-direction key, and on
+/// a tie (the front and rear scanner both looking sideways) counter-clockwise around the robot
+/// origin.
+#[inline]
+fn before(points: &[ScanPoint], keys: &[f64], a: usize, b: usize) -> bool {
+    let (ka, kb) = (keys[a], keys[b]);
+    if (ka - kb).abs() > KEY_TIE {
+        return ka < kb;
+    }
+    let (pa, pb) = (&points[a], &points[b]);
+    pa.x * pb.y - pa.y * pb.x > 0.0
+}
+
 /// Merges the per-scan point runs (each already in its own sweep order) into one sequence ordered
-/// by pseudo-angle, preserving the order inside each run. `runs` holds half-open index ranges into
-/// `points`/`keys`; it is consumed. The merged points are appended to `out`.
-pub(crate) fn merge_runs(points: &[ScanPoint], keys: &[f64], runs: &mut [(usize, usize)], out: &mut Vec<ScanPoint>) {
+/// by beam direction, preserving the order inside each run. `runs` holds half-open index ranges
+/// into `points`/`keys`; it is consumed. The merged indices are appended to `order`.
+pub(crate) fn merge_runs(points: &[ScanPoint], keys: &[f64], runs: &mut [(usize, usize)], order: &mut Vec<u32>) {
     if let [(start, end)] = runs {
-        out.extend_from_slice(&points[*start..*end]);
+        order.extend(*start as u32..*end as u32);
         return;
     }
     loop {
         let mut best: Option<usize> = None;
-        let mut best_key = f64::INFINITY;
         for (j, &(start, end)) in runs.iter().enumerate() {
-            if start < end && (best.is_none() || keys[start] < best_key) {
+            if start < end && best.is_none_or(|b| before(points, keys, start, runs[b].0)) {
                 best = Some(j);
-                best_key = keys[start];
             }
         }
         let Some(j) = best else { break };
-        // Take from run j while it stays below the next-best head: long stretches go in one copy.
+        // Take from run j while it stays before every other head: long stretches in one go.
+        // Keys clearly below the smallest other head need no closer look.
         let limit = runs
             .iter()
             .enumerate()
@@ -186,10 +211,14 @@ pub(crate) fn merge_runs(points: &[ScanPoint], keys: &[f64], runs: &mut [(usize,
         let (mut start, end) = runs[j];
         let from = start;
         start += 1;
-        while start < end && keys[start] <= limit {
+        while start < end
+            && (keys[start] < limit - KEY_TIE
+                || (keys[start] <= limit + KEY_TIE
+                    && runs.iter().enumerate().all(|(k, &(s, e))| k == j || s >= e || before(points, keys, start, s))))
+        {
             start += 1;
         }
-        out.extend_from_slice(&points[from..start]);
+        order.extend(from as u32..start as u32);
         runs[j].0 = start;
     }
 }
