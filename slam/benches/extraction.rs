@@ -1,9 +1,10 @@
 //! Extraction of one 182-beam scan pair (two LMS200s, 91 beams at 2°, front and rear) in a
 //! 6 × 4 m room with a box, with the simulator's noise. Target: ≤ 5 µs on one core.
 //!
-//! `cargo bench -p smartrob-slam --bench extraction`
+//! `cargo bench -p smartrob-slam --bench extraction`; with `EXTRACTION_CPU_SECONDS=2` it prints
+//! the process CPU time per extraction instead (steadier than wall time on a shared machine).
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, Criterion};
 use nalgebra::{Point2, Vector2};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
@@ -86,12 +87,17 @@ fn scan_pair(pose_world_robot: Pose2, seed: u64) -> ScanSet {
     ScanSet { timestamp: 0.0, scans }
 }
 
-fn bench_extraction(c: &mut Criterion) {
-    let sets: Vec<ScanSet> = [Pose2::new(2.2, 1.7, 0.3), Pose2::new(1.2, 3.0, -2.0), Pose2::new(5.0, 0.8, 1.4)]
+/// Three scan pairs from different poses, cycled so that branch predictors do not learn one.
+fn scenes() -> Vec<ScanSet> {
+    [Pose2::new(2.2, 1.7, 0.3), Pose2::new(1.2, 3.0, -2.0), Pose2::new(5.0, 0.8, 1.4)]
         .into_iter()
         .enumerate()
         .map(|(k, pose)| scan_pair(pose, k as u64))
-        .collect();
+        .collect()
+}
+
+fn bench_extraction(c: &mut Criterion) {
+    let sets = scenes();
     let mut extractor = Extractor::new(ExtractionConfig::default());
     let mut out = Extraction::default();
     for set in &sets {
@@ -99,11 +105,9 @@ fn bench_extraction(c: &mut Criterion) {
         assert!(out.segments.len() >= 4, "bench scene extracts {} segments", out.segments.len());
     }
     let mut group = c.benchmark_group("extraction");
-    let mut calls = 0usize;
     group.bench_function("scan_pair_182_beams_extract_into", |b| {
         let mut k = 0;
         b.iter(|| {
-            calls += 1;
             k = (k + 1) % sets.len();
             extractor.extract_into(black_box(&sets[k]), &mut out);
             black_box(out.segments.len())
@@ -117,10 +121,50 @@ fn bench_extraction(c: &mut Criterion) {
         });
     });
     group.finish();
-    if std::env::var_os("EXTRACTION_BENCH_CALLS").is_some() {
-        eprintln!("extract_into calls: {calls}");
+}
+
+/// User + system CPU time of this process, seconds (Linux; `None` elsewhere).
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let after_name = &stat[stat.rfind(')')? + 2..];
+    let fields: Vec<&str> = after_name.split_whitespace().collect();
+    // Fields 14 and 15 of stat(5) (utime, stime) are 11 and 12 after the name; ticks of 1/100 s.
+    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
+}
+
+/// CPU time per extraction over at least `seconds` of CPU time: on a shared machine the wall
+/// clock that criterion reports also counts the time other processes hold the core.
+fn cpu_time(seconds: f64) {
+    let sets = scenes();
+    let mut extractor = Extractor::new(ExtractionConfig::default());
+    let mut out = Extraction::default();
+    let Some(start) = cpu_seconds() else {
+        println!("CPU time unavailable");
+        return;
+    };
+    let (mut iterations, mut spent) = (0usize, 0.0);
+    while spent < seconds && iterations < 100_000_000 {
+        for k in 0..1000 {
+            extractor.extract_into(black_box(&sets[k % sets.len()]), &mut out);
+            black_box(out.segments.len());
+        }
+        iterations += 1000;
+        spent = cpu_seconds().unwrap_or(f64::INFINITY) - start;
     }
+    println!(
+        "extract_into, 182-beam scan pair: {:.2} µs CPU time per call ({iterations} calls)",
+        1e6 * spent / iterations as f64
+    );
 }
 
 criterion_group!(benches, bench_extraction);
-criterion_main!(benches);
+
+fn main() {
+    if let Some(seconds) = std::env::var("EXTRACTION_CPU_SECONDS").ok().and_then(|v| v.parse().ok()) {
+        cpu_time(seconds);
+        return;
+    }
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}

@@ -346,8 +346,7 @@ impl Extractor {
         let geometry = &self.geometry.scans[a.scan as usize];
         let lambda = self.config.breakpoint_lambda;
         let (factor, baseline) = if a.scan == b.scan {
-            let gap = a.beam.abs_diff(b.beam) as usize;
-            match geometry.break_factor.get(gap) {
+            match geometry.break_factor.get(geometry.beam_gap(a.beam, b.beam)) {
                 Some(&f) => (f, 0.0),
                 None => return true,
             }
@@ -716,13 +715,14 @@ fn split_point(points: &[ScanPoint], s: usize, e: usize, threshold: f64) -> Opti
     let mut best = (0, 0.0);
     if len2 > 1e-18 {
         // Compare |cross| against threshold·|chord|: no division or root per point.
-        for (k, p) in points.iter().enumerate().take(e).skip(s + 1) {
-            let cross = (dx * (p.y - ps.y) - dy * (p.x - ps.x)).abs();
+        let offset = dx * ps.y - dy * ps.x;
+        for (k, p) in points[s + 1..e].iter().enumerate() {
+            let cross = (dx * p.y - dy * p.x - offset).abs();
             if cross > best.1 {
                 best = (k, cross);
             }
         }
-        (best.1 > threshold * len2.sqrt()).then_some(best.0)
+        (best.1 > threshold * len2.sqrt()).then_some(s + 1 + best.0)
     } else {
         // Chord ends coincide: split at the point farthest from them.
         for (k, p) in points.iter().enumerate().take(e).skip(s + 1) {

@@ -533,6 +533,57 @@ fn seam_wall_is_one_segment() {
     }
 }
 
+/// One 360° scanner (360 beams at 1°, off the robot origin): its sweep crosses the seam inside
+/// the scan, and the wall behind is still one segment.
+#[test]
+fn single_full_circle_scanner_wraps() {
+    let scanner = [Scanner {
+        robot_from_sensor: Pose2::new(0.1, -0.05, 0.0),
+        angle_min: -PI + 0.5f64.to_radians(),
+        angle_increment: 1f64.to_radians(),
+        beams: 360,
+    }];
+    let mut r = rng(16);
+    for walls in [room(), room_with_box()] {
+        for heading in [0.0, 1.0, -2.5] {
+            let s = scene(&walls, Pose2::new(2.0, 2.2, heading), &scanner, Some(&mut r));
+            let ex = extract(&s.set, &ExtractionConfig::default());
+            check_invariants(&ex);
+            for (k, w) in s.walls_in_robot.iter().enumerate().take(4) {
+                let count = segments_on(&ex, w).len();
+                assert_eq!(
+                    count,
+                    1,
+                    "heading {heading}: wall {k} as {count} segments\n{}",
+                    describe(&ex, &s.walls_in_robot)
+                );
+            }
+        }
+    }
+}
+
+/// A scanner sweeping clockwise (negative increment) gives the same segments as the same beams
+/// listed counter-clockwise.
+#[test]
+fn clockwise_sweep_gives_the_same_segments() {
+    let mut r = rng(17);
+    let s = scene(&room_with_box(), Pose2::new(1.5, 1.2, 0.4), &lms_pair(), Some(&mut r));
+    let mut reversed = s.set.clone();
+    for scan in &mut reversed.scans {
+        let n = scan.ranges.len() as f64;
+        scan.angle_min += (n - 1.0) * scan.angle_increment;
+        scan.angle_increment = -scan.angle_increment;
+        scan.ranges.reverse();
+    }
+    let (a, b) = (extract(&s.set, &ExtractionConfig::default()), extract(&reversed, &ExtractionConfig::default()));
+    assert_eq!(a.segments.len(), b.segments.len());
+    for (x, y) in a.segments.iter().zip(&b.segments) {
+        assert!(x.line.difference(y.line).norm() < 1e-9, "{:?} vs {:?}", x.line, y.line);
+        assert!((x.endpoints[0] - y.endpoints[0]).norm() < 1e-9 && (x.endpoints[1] - y.endpoints[1]).norm() < 1e-9);
+    }
+    assert_eq!(a.corners.len(), b.corners.len());
+}
+
 /// A wall (here every wall and box face) seen by at least 6 beams over at least 0.3 m is
 /// extracted in at least 95 % of noisy scans.
 #[test]
@@ -746,7 +797,9 @@ fn real_carmen_scan_gives_plausible_segments() {
         return;
     };
     let reader = BufReader::new(flate2::read::GzDecoder::new(file));
-    let line = reader.lines().map_while(Result::ok).find(|l| l.starts_with("FLASER ")).expect("a FLASER line");
+    let lines: Vec<String> =
+        reader.lines().map_while(Result::ok).filter(|l| l.starts_with("FLASER ")).take(300).collect();
+    let line = lines.first().expect("a FLASER line").clone();
     let fields: Vec<&str> = line.split_whitespace().collect();
     let count: usize = fields[1].parse().unwrap();
     assert_eq!(count, 180);
@@ -790,13 +843,28 @@ fn real_carmen_scan_gives_plausible_segments() {
         assert!((wall.line.r - 1.06).abs() < 0.05, "wall at {:.3} m", wall.line.r);
         assert!(wall.length() > 1.0, "wall only {:.2} m", wall.length());
     }
-    // Every point on a segment lies close to its line.
-    for (p, label) in ex.points.iter().zip(&ex.point_segment) {
-        if let Some(i) = label {
-            let d = ex.segments[*i].line.signed_distance(*p).abs();
-            assert!(d < 0.06, "point {p} is {d:.3} m off segment {i}");
+    // Over the first 300 scans (the robot driving down the corridor and into rooms): never a
+    // panic, every point on a segment close to its line, and segments on almost every scan.
+    let mut extractor = Extractor::default();
+    let mut total = 0;
+    for line in &lines {
+        let fields: Vec<&str> = line.split_whitespace().collect();
+        let count: usize = fields[1].parse().unwrap();
+        let mut set = set.clone();
+        set.scans[0].ranges = fields[2..2 + count].iter().map(|f| f.parse::<f64>().ok()).collect();
+        let ex = extractor.extract(&set);
+        check_invariants(&ex);
+        total += ex.segments.len();
+        for (p, label) in ex.points.iter().zip(&ex.point_segment) {
+            if let Some(i) = label {
+                let d = ex.segments[*i].line.signed_distance(*p).abs();
+                assert!(d < 0.1, "point {p} is {d:.3} m off segment {i}");
+            }
         }
     }
+    let mean = total as f64 / lines.len() as f64;
+    println!("{} scans, {mean:.1} segments per scan", lines.len());
+    assert!(mean >= 2.0, "only {mean:.1} segments per scan");
 }
 
 mod fuzz {

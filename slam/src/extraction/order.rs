@@ -18,6 +18,8 @@ pub(crate) struct ScanGeometry {
     pub origin: (f64, f64),
     /// |angle_increment|, radians.
     pub increment: f64,
+    /// Beam count when the beams go full circle (the last one is next to the first), else 0.
+    pub circle_beams: usize,
     /// Robot-frame unit direction (cos, sin) of each beam, in beam order.
     pub directions: Vec<(f64, f64)>,
     /// Pseudo-angle of each beam direction measured from the set's seam: the merge key.
@@ -48,9 +50,12 @@ impl ScanGeometry {
             && scan.angle_increment != 0.0;
         self.origin = (pose.x, pose.y);
         self.increment = scan.angle_increment.abs();
+        let n = scan.ranges.len();
+        self.circle_beams = if (n as f64 * self.increment - TAU).abs() <= 0.5 * self.increment { n } else { 0 };
         self.directions.clear();
         self.break_factor.clear();
         if !self.usable {
+            self.circle_beams = 0;
             return;
         }
         let start = pose.phi + scan.angle_min;
@@ -64,6 +69,16 @@ impl ScanGeometry {
             let dphi = gap * self.increment;
             self.break_factor.push(dphi.sin() / (lambda - dphi).sin());
             gap += 1.0;
+        }
+    }
+
+    /// Beams between beam `a` and beam `b`, going round when the scan is a full circle.
+    pub fn beam_gap(&self, a: u32, b: u32) -> usize {
+        let d = a.abs_diff(b) as usize;
+        if self.circle_beams > 0 {
+            d.min(self.circle_beams - d)
+        } else {
+            d
         }
     }
 
