@@ -101,10 +101,14 @@ pub(crate) struct Feature {
 }
 
 impl Feature {
-    /// Re-projects the endpoints onto `line` (after the estimate moved), keeping them ordered.
+    /// Re-projects the endpoints onto `line` (after the estimate moved), keeping them ordered
+    /// by abscissa. One `sin_cos` per call: this runs for every line after every update.
     pub fn reproject(&mut self, line: Line) {
-        let extent = SegmentExtent::of_points(line, self.segment[0], self.segment[1]);
-        self.segment = extent.endpoints(line);
+        let (s, c) = line.alpha.sin_cos();
+        let normal = nalgebra::Vector2::new(c, s);
+        let direction = nalgebra::Vector2::new(-s, c);
+        let [a, b] = self.segment.map(|p| p - normal * (normal.dot(&p.coords) - line.r));
+        self.segment = if direction.dot(&a.coords) <= direction.dot(&b.coords) { [a, b] } else { [b, a] };
     }
 
     /// The seen extent on `line`.
