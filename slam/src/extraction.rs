@@ -23,9 +23,9 @@
 //!    each boundary move to the line they lie closer to: no point is thrown away at a split.
 //! 4. **Fit** each piece by weighted least squares in polar form (Arras & Siegwart 1997, with the
 //!    weights of Pfister et al. 2003) and **merge** adjacent pieces of a cluster whose lines pass
-//!    the χ² collinearity test (2 dof). Up to two end points farther than `trim_sigma`·σ from
-//!    their line are trimmed (and may join the neighbouring segment): a corner sample of the next
-//!    wall would otherwise bias a line known to millimetres.
+//!    the χ² collinearity test (2 dof). Up to two end points more than `trim_sigma`·σ off
+//!    the line of the other points are trimmed (and may join the neighbouring segment): a corner
+//!    sample of the next wall would otherwise bias a line known to millimetres.
 //! 5. Keep segments with at least `min_points` points and `min_length` metres between their
 //!    endpoints (first and last point projected on the line), each with its (α, r) covariance
 //!    propagated from every point's own radial/bearing covariance; record **corners** between
@@ -45,7 +45,7 @@ use order::{merge_runs, push_runs, SetGeometry};
 
 /// Parameters of the extractor. The defaults suit two SICK LMS200s (σ_ρ ≈ 10 mm, 0.5°–2°) and
 /// the 1° CARMEN logs of indoor robots.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct ExtractionConfig {
     /// Borges & Aldon λ: the most grazing beam-to-surface angle at which consecutive points of
     /// one surface still belong together, radians. Default 10°.
@@ -62,9 +62,9 @@ pub struct ExtractionConfig {
     pub min_length: f64,
     /// χ² gate (2 dof) on (α, r) for merging adjacent collinear pieces. Default 9.21 (99 %).
     pub merge_chi2: f64,
-    /// A segment's first or last point farther from its line than this many σ (the point's own
-    /// σ along the normal) is trimmed (at most two per end) and may join the neighbouring
-    /// segment instead. Default 3.
+    /// A segment's first or last point farther than this many σ from the line of its other
+    /// points (σ: the point's own normal σ combined with the line's uncertainty there) is trimmed,
+    /// at most two per end, and may join the neighbouring segment instead. Default 3.
     pub trim_sigma: f64,
     /// Two consecutive segments meet at a corner when the end of the first and the start of the
     /// second are within this distance of each other and of their lines' intersection, metres.
@@ -149,7 +149,7 @@ impl Default for Extractor {
 /// across calls in a loop.
 #[must_use]
 pub fn extract(scans: &ScanSet, config: &ExtractionConfig) -> Extraction {
-    Extractor::new(*config).extract(scans)
+    Extractor::new(config.clone()).extract(scans)
 }
 
 impl Extractor {
@@ -176,6 +176,7 @@ impl Extractor {
         if lambda.is_nan() || lambda <= 0.0 || lambda >= std::f64::consts::FRAC_PI_2 {
             config.breakpoint_lambda = ExtractionConfig::default().breakpoint_lambda;
         }
+        let min_corner_sine = config.corner_min_angle.min(std::f64::consts::FRAC_PI_2).sin();
         Extractor {
             config,
             geometry: SetGeometry::default(),
@@ -190,7 +191,7 @@ impl Extractor {
             pieces: Vec::new(),
             kept: Vec::new(),
             bearing_noise: false,
-            min_corner_sine: config.corner_min_angle.min(std::f64::consts::FRAC_PI_2).sin(),
+            min_corner_sine,
         }
     }
 
@@ -534,29 +535,36 @@ impl Extractor {
     }
 
     /// Drops up to [`MAX_TRIM`] points from each end of every piece (from `first` on, inside the
-    /// cluster `[lo, hi)`) whose distance to the piece's line exceeds `trim_sigma` times its
-    /// normal σ, then lets every piece take the free points next to it that fit its line. A
-    /// corner sample of the neighbouring wall a few centimetres off the line would otherwise
-    /// bias a line known to a few millimetres.
+    /// cluster `[lo, hi)`) that the line of the piece's other points rejects at `trim_sigma`
+    /// (an externally studentised residual: the point's normal σ and the line's own uncertainty
+    /// at that abscissa), then lets every piece take the free points next to it that its line
+    /// accepts. A corner sample of the neighbouring wall a few centimetres off the line would
+    /// otherwise bias a line known to a few millimetres.
     fn trim_ends(&mut self, first: usize, lo: usize, hi: usize) {
         let gate2 = self.config.trim_sigma * self.config.trim_sigma;
         let min_line = self.config.min_points.max(3);
-        let fits = |p: &ScanPoint, f: &LineFit| {
-            let d = f.nx * p.x + f.ny * p.y - f.r;
-            d * d <= gate2 * p.normal_variance(f.nx, f.ny)
-        };
         for j in first..self.pieces.len() {
             let piece = self.pieces[j];
-            let Some(fit) = piece.fit else { continue };
             let (mut start, mut end) = (piece.lo, piece.hi);
-            while start < piece.lo + MAX_TRIM && end - start > min_line && !fits(&self.points[start], &fit) {
-                start += 1;
-            }
-            while end + MAX_TRIM > piece.hi && end - start > min_line && !fits(&self.points[end - 1], &fit) {
-                end -= 1;
+            let mut fit = piece.fit;
+            while let Some(f) = fit {
+                if start < piece.lo + MAX_TRIM
+                    && end - start > min_line
+                    && f.rejects_own_point(&self.points[start], gate2)
+                {
+                    start += 1;
+                } else if end + MAX_TRIM > piece.hi
+                    && end - start > min_line
+                    && f.rejects_own_point(&self.points[end - 1], gate2)
+                {
+                    end -= 1;
+                } else {
+                    break;
+                }
+                fit = self.fast_fit(start, end);
             }
             if (start, end) != (piece.lo, piece.hi) {
-                self.pieces[j] = Piece { lo: start, hi: end, fit: self.fast_fit(start, end), stale: false };
+                self.pieces[j] = Piece { lo: start, hi: end, fit, stale: false };
             }
         }
         for j in first..self.pieces.len() {
@@ -565,10 +573,10 @@ impl Extractor {
             let floor = if j > first { self.pieces[j - 1].hi } else { lo };
             let ceiling = self.pieces.get(j + 1).map_or(hi, |next| next.lo);
             let (mut start, mut end) = (piece.lo, piece.hi);
-            while start > floor && fits(&self.points[start - 1], &fit) {
+            while start > floor && fit.accepts(&self.points[start - 1], gate2) {
                 start -= 1;
             }
-            while end < ceiling && fits(&self.points[end], &fit) {
+            while end < ceiling && fit.accepts(&self.points[end], gate2) {
                 end += 1;
             }
             if (start, end) != (piece.lo, piece.hi) {

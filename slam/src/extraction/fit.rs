@@ -84,6 +84,9 @@ pub(crate) struct LineFit {
     w_sum: f64,
     /// R = λ_max − λ_min of the weighted scatter: Σ wᵢ (eᵢ² − dᵢ²).
     spread: f64,
+    /// The weighted moments the line came from, and the origin they are taken about.
+    moments: Moments,
+    origin: (f64, f64),
 }
 
 impl LineFit {
@@ -92,6 +95,38 @@ impl LineFit {
     pub fn project(&self, x: f64, y: f64) -> (f64, f64) {
         let d = self.nx * x + self.ny * y - self.r;
         (x - d * self.nx, y - d * self.ny)
+    }
+
+    /// Whether `p`, a point not in the fit, lies on the line: its distance d passes
+    /// d² ≤ gate²·(σ_n² + 1/W + e²/R), the point's own normal variance plus that of the line at
+    /// the point's abscissa e from the centroid (information form).
+    pub fn accepts(&self, p: &ScanPoint, gate2: f64) -> bool {
+        let d = self.nx * p.x + self.ny * p.y - self.r;
+        let e = -self.ny * (p.x - self.cx) + self.nx * (p.y - self.cy);
+        let variance = p.normal_variance(self.nx, self.ny) + 1.0 / self.w_sum + e * e / self.spread;
+        d * d <= gate2 * variance
+    }
+
+    /// Whether `p`, one of the points of the fit, is an outlier: [`LineFit::accepts`] rejects it
+    /// against the line of the other points (an externally studentised residual; the fit
+    /// without it is one subtraction of moments away). `false` when the other points define no
+    /// line.
+    pub fn rejects_own_point(&self, p: &ScanPoint, gate2: f64) -> bool {
+        let w = 1.0 / p.normal_variance(self.weight_nx, self.weight_ny);
+        let (qx, qy) = (p.x - self.origin.0, p.y - self.origin.1);
+        let (wx, wy) = (w * qx, w * qy);
+        let m = self.moments;
+        let rest = Moments {
+            w_sum: m.w_sum - w,
+            sx: m.sx - wx,
+            sy: m.sy - wy,
+            sxx: m.sxx - wx * qx,
+            syy: m.syy - wy * qy,
+            sxy: m.sxy - wx * qy,
+        };
+        let tolerance = 1e-9 * (m.sxx.abs() + m.syy.abs());
+        line_from_moments(&rest, self.origin, (self.weight_nx, self.weight_ny), tolerance)
+            .is_some_and(|others| !others.accepts(p, gate2))
     }
 
     /// α, radians in (-π, π].
@@ -219,7 +254,7 @@ fn line_from_moments(
         c = -c;
         s = -s;
     }
-    Some(LineFit { nx: c, ny: s, r, weight_nx: n0x, weight_ny: n0y, cx, cy, w_sum, spread })
+    Some(LineFit { nx: c, ny: s, r, weight_nx: n0x, weight_ny: n0y, cx, cy, w_sum, spread, moments: *moments, origin })
 }
 
 /// First-order covariance (σ_αα, σ_αr, σ_rr) of `fit` over the same `points`, propagated from
@@ -412,5 +447,27 @@ mod tests {
         assert!(collinearity_chi2(&a, &c) > 1e3);
         let d = line(0.5 * PI, 0.1);
         assert!(collinearity_chi2(&a, &d) > 100.0);
+    }
+
+    #[test]
+    fn outlier_test_rejects_a_corner_sample_and_keeps_good_points() {
+        let sensor = (0.0, 0.0);
+        let var = 1e-4; // σ = 1 cm
+        let mut pts: Vec<_> = (0..10).map(|i| point(2.0, -0.9 + 0.2 * f64::from(i), sensor, var, 0.0)).collect();
+        // Alternate ±5 mm so the fit is not exact.
+        for (i, p) in pts.iter_mut().enumerate() {
+            p.x += if i % 2 == 0 { 0.005 } else { -0.005 };
+        }
+        let good = fit_line(&pts, false).unwrap();
+        assert!(!good.rejects_own_point(&pts[0], 9.0));
+        assert!(!good.rejects_own_point(&pts[9], 9.0));
+        pts[9].x += 0.1; // 10 σ off the wall
+        let bad = fit_line(&pts, false).unwrap();
+        assert!(bad.rejects_own_point(&pts[9], 9.0));
+        assert!(!bad.rejects_own_point(&pts[0], 9.0));
+        // A point beyond the end, on the line, is accepted; one 10 cm off is not.
+        let on = point(2.0, 1.3, sensor, var, 0.0);
+        let off = point(2.1, 1.3, sensor, var, 0.0);
+        assert!(good.accepts(&on, 9.0) && !good.accepts(&off, 9.0));
     }
 }
