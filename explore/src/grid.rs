@@ -1,0 +1,332 @@
+//! An occupancy grid built from scans at the estimated poses, and collision-free paths on it with
+//! the robot's clearance (A* from the `pathfinding` crate). Entry points: [`OccupancyGrid`],
+//! [`OccupancyGrid::plan`].
+//!
+//! The grid is in the map frame and only ever built from what the robot knows: its own scans at
+//! its own pose estimates. Unknown cells may be crossed at a higher cost; occupied cells, and
+//! cells closer to one than the clearance, never.
+
+use nalgebra::Point2;
+use pathfinding::prelude::astar;
+use smartrob_slam::Pose2;
+
+/// Log-odds added to a cell a beam ends in.
+const HIT: i16 = 6;
+/// Log-odds added to a cell a beam passes through.
+const MISS: i16 = -2;
+/// Saturation of the log-odds.
+const LIMIT: i16 = 60;
+
+/// A square-celled occupancy grid in the map frame.
+#[derive(Debug, Clone)]
+pub struct OccupancyGrid {
+    origin: Point2<f64>,
+    resolution: f64,
+    width: usize,
+    height: usize,
+    log_odds: Vec<i16>,
+    seen: Vec<bool>,
+}
+
+/// The state of one cell.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Cell {
+    /// Never seen.
+    Unknown,
+    /// Seen free more than occupied.
+    Free,
+    /// Seen occupied.
+    Occupied,
+}
+
+impl OccupancyGrid {
+    /// An unknown grid covering `[min, max]` at `resolution` metres per cell.
+    #[must_use]
+    pub fn new(min: Point2<f64>, max: Point2<f64>, resolution: f64) -> Self {
+        let width = (((max.x - min.x) / resolution).ceil() as usize).max(1);
+        let height = (((max.y - min.y) / resolution).ceil() as usize).max(1);
+        OccupancyGrid {
+            origin: min,
+            resolution,
+            width,
+            height,
+            log_odds: vec![0; width * height],
+            seen: vec![false; width * height],
+        }
+    }
+
+    /// Cell index of a point, `None` outside.
+    #[must_use]
+    pub fn cell_of(&self, p: Point2<f64>) -> Option<(i32, i32)> {
+        let cx = ((p.x - self.origin.x) / self.resolution).floor();
+        let cy = ((p.y - self.origin.y) / self.resolution).floor();
+        (cx >= 0.0 && cy >= 0.0 && (cx as usize) < self.width && (cy as usize) < self.height)
+            .then_some((cx as i32, cy as i32))
+    }
+
+    /// Centre of a cell.
+    #[must_use]
+    pub fn centre(&self, c: (i32, i32)) -> Point2<f64> {
+        Point2::new(
+            self.origin.x + (f64::from(c.0) + 0.5) * self.resolution,
+            self.origin.y + (f64::from(c.1) + 0.5) * self.resolution,
+        )
+    }
+
+    fn index(&self, c: (i32, i32)) -> Option<usize> {
+        (c.0 >= 0 && c.1 >= 0 && (c.0 as usize) < self.width && (c.1 as usize) < self.height)
+            .then(|| c.1 as usize * self.width + c.0 as usize)
+    }
+
+    /// The state of a cell (outside the grid: unknown).
+    #[must_use]
+    pub fn cell(&self, c: (i32, i32)) -> Cell {
+        match self.index(c) {
+            Some(i) if self.seen[i] => {
+                if self.log_odds[i] > 0 {
+                    Cell::Occupied
+                } else {
+                    Cell::Free
+                }
+            }
+            _ => Cell::Unknown,
+        }
+    }
+
+    /// Adds one scan: beams from `pose_map_robot` (the sensor origin is close enough to the robot
+    /// origin for a planning grid) to each hit point given in the robot frame.
+    pub fn insert_scan(&mut self, pose_map_robot: Pose2, hits_in_robot: &[Point2<f64>]) {
+        let Some(start) = self.cell_of(Point2::new(pose_map_robot.x, pose_map_robot.y)) else { return };
+        for hit in hits_in_robot {
+            let end_point = pose_map_robot.transform_point(*hit);
+            let Some(end) = self.cell_of(end_point) else { continue };
+            self.trace(start, end);
+            if let Some(i) = self.index(end) {
+                self.log_odds[i] = (self.log_odds[i] + HIT - MISS).min(LIMIT);
+                self.seen[i] = true;
+            }
+        }
+    }
+
+    /// Marks the cells from `a` to `b` (Bresenham) as passed through.
+    fn trace(&mut self, a: (i32, i32), b: (i32, i32)) {
+        let (mut x, mut y) = a;
+        let dx = (b.0 - a.0).abs();
+        let dy = -(b.1 - a.1).abs();
+        let sx = if a.0 < b.0 { 1 } else { -1 };
+        let sy = if a.1 < b.1 { 1 } else { -1 };
+        let mut err = dx + dy;
+        loop {
+            if let Some(i) = self.index((x, y)) {
+                self.log_odds[i] = (self.log_odds[i] + MISS).max(-LIMIT);
+                self.seen[i] = true;
+            }
+            if (x, y) == b {
+                break;
+            }
+            let e2 = 2 * err;
+            if e2 >= dy {
+                err += dy;
+                x += sx;
+            }
+            if e2 <= dx {
+                err += dx;
+                y += sy;
+            }
+        }
+    }
+
+    /// Distance (metres, 8-neighbour chamfer) from each cell to the nearest occupied cell, capped
+    /// at `cap`.
+    fn obstacle_distance(&self, cap: f64) -> Vec<f64> {
+        let mut dist = vec![cap; self.width * self.height];
+        let mut queue = std::collections::VecDeque::new();
+        for (i, d) in dist.iter_mut().enumerate() {
+            if self.seen[i] && self.log_odds[i] > 0 {
+                *d = 0.0;
+                queue.push_back(i);
+            }
+        }
+        let r = self.resolution;
+        let steps = [
+            (1i32, 0i32, r),
+            (-1, 0, r),
+            (0, 1, r),
+            (0, -1, r),
+            (1, 1, r * 1.5),
+            (1, -1, r * 1.5),
+            (-1, 1, r * 1.5),
+            (-1, -1, r * 1.5),
+        ];
+        // A label-correcting sweep: cheap and exact enough for clearance checks.
+        while let Some(i) = queue.pop_front() {
+            let (x, y) = ((i % self.width) as i32, (i / self.width) as i32);
+            for (dx, dy, c) in steps {
+                if let Some(j) = self.index((x + dx, y + dy)) {
+                    let d = dist[i] + c;
+                    if d < dist[j] {
+                        dist[j] = d;
+                        queue.push_back(j);
+                    }
+                }
+            }
+        }
+        dist
+    }
+
+    /// A collision-free path from `from` to the free cell nearest `to` (within `goal_radius`)
+    /// that keeps at least `clearance` from every occupied cell. Waypoints in the map frame,
+    /// starting at `from`. `None` when no such path exists.
+    #[must_use]
+    pub fn plan(
+        &self,
+        from: Point2<f64>,
+        to: Point2<f64>,
+        clearance: f64,
+        goal_radius: f64,
+    ) -> Option<Vec<Point2<f64>>> {
+        let start = self.cell_of(from)?;
+        let dist = self.obstacle_distance(clearance * 2.0 + 0.5);
+        let passable = |c: (i32, i32), need: f64| self.index(c).is_some_and(|i| dist[i] >= need);
+        // The start may lie inside the clearance band (the robot is following a wall): allow a
+        // smaller clearance there.
+        if !passable(start, clearance * 0.5) {
+            return None;
+        }
+        let goal_cells: Vec<(i32, i32)> = {
+            let mut cells = Vec::new();
+            let rad = (goal_radius / self.resolution).ceil() as i32;
+            let g = self.cell_of(to)?;
+            for dy in -rad..=rad {
+                for dx in -rad..=rad {
+                    let c = (g.0 + dx, g.1 + dy);
+                    if f64::from(dx * dx + dy * dy).sqrt() * self.resolution <= goal_radius
+                        && passable(c, clearance)
+                        && self.cell(c) == Cell::Free
+                    {
+                        cells.push(c);
+                    }
+                }
+            }
+            cells
+        };
+        let goal = *goal_cells.iter().min_by_key(|c| {
+            (c.0 - self.cell_of(to).map_or(0, |g| g.0)).pow(2) + (c.1 - self.cell_of(to).map_or(0, |g| g.1)).pow(2)
+        })?;
+        let soft = clearance + 0.3;
+        let successors = |&c: &(i32, i32)| {
+            let mut out = Vec::with_capacity(8);
+            for (dx, dy, base) in [
+                (1, 0, 10u32),
+                (-1, 0, 10),
+                (0, 1, 10),
+                (0, -1, 10),
+                (1, 1, 14),
+                (1, -1, 14),
+                (-1, 1, 14),
+                (-1, -1, 14),
+            ] {
+                let n = (c.0 + dx, c.1 + dy);
+                let Some(i) = self.index(n) else { continue };
+                let near_start =
+                    (n.0 - start.0).abs() + (n.1 - start.1).abs() <= (clearance / self.resolution) as i32 * 2;
+                let need = if near_start { clearance * 0.5 } else { clearance };
+                if dist[i] < need {
+                    continue;
+                }
+                let mut cost = base;
+                if !self.seen[i] {
+                    cost *= 3;
+                }
+                if dist[i] < soft {
+                    cost += ((soft - dist[i]) / self.resolution) as u32 * 3;
+                }
+                out.push((n, cost));
+            }
+            out
+        };
+        let heuristic = |c: &(i32, i32)| {
+            let (dx, dy) = ((c.0 - goal.0).unsigned_abs(), (c.1 - goal.1).unsigned_abs());
+            10 * dx.max(dy) + 4 * dx.min(dy)
+        };
+        let (cells, _) = astar(&start, successors, heuristic, |c| *c == goal)?;
+        let mut path = vec![from];
+        // Keep every fourth cell: the follower smooths the rest.
+        for (k, c) in cells.iter().enumerate().skip(1) {
+            if k % 4 == 0 || k + 1 == cells.len() {
+                path.push(self.centre(*c));
+            }
+        }
+        Some(path)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 6 m × 4 m room with a 1 m thick wall across the middle that leaves a 1.5 m gap at the top.
+    fn room_scan_grid() -> OccupancyGrid {
+        let mut grid = OccupancyGrid::new(Point2::new(-1.0, -1.0), Point2::new(7.0, 5.0), 0.05);
+        let mut walls: Vec<Point2<f64>> = Vec::new();
+        let mut k = 0.0;
+        while k <= 6.0 {
+            walls.push(Point2::new(k, 0.0));
+            walls.push(Point2::new(k, 4.0));
+            k += 0.02;
+        }
+        let mut k = 0.0;
+        while k <= 4.0 {
+            walls.push(Point2::new(0.0, k));
+            walls.push(Point2::new(6.0, k));
+            if k <= 2.5 {
+                walls.push(Point2::new(3.0, k));
+            }
+            k += 0.02;
+        }
+        // Scans from several poses; the dividing wall occludes what lies behind it.
+        let visible = |from: Point2<f64>, p: Point2<f64>| {
+            if (from.x - 3.0) * (p.x - 3.0) >= 0.0 || (p.x - 3.0).abs() < 1e-9 {
+                return true;
+            }
+            let t = (3.0 - from.x) / (p.x - from.x);
+            from.y + t * (p.y - from.y) > 2.55
+        };
+        for pose in
+            [Pose2::new(1.5, 2.0, 0.0), Pose2::new(4.5, 2.0, 0.0), Pose2::new(2.2, 3.4, 0.0), Pose2::new(3.8, 3.4, 0.0)]
+        {
+            let origin = Point2::new(pose.x, pose.y);
+            let hits: Vec<Point2<f64>> =
+                walls.iter().filter(|p| visible(origin, **p)).map(|p| pose.inverse_transform_point(*p)).collect();
+            grid.insert_scan(pose, &hits);
+        }
+        grid
+    }
+
+    #[test]
+    fn plan_goes_around_the_dividing_wall() {
+        let grid = room_scan_grid();
+        let path = grid.plan(Point2::new(1.5, 1.0), Point2::new(4.5, 1.0), 0.4, 0.3).expect("a path through the gap");
+        let top = path.iter().map(|p| p.y).fold(f64::MIN, f64::max);
+        assert!(top > 2.6, "path must pass the gap above y = 2.5, highest point {top:.2} m");
+        for p in &path {
+            assert!(p.x > 0.35 && p.x < 5.65 && p.y > 0.35 && p.y < 3.65, "waypoint {p} too close to a wall");
+        }
+        assert!((path.last().unwrap() - Point2::new(4.5, 1.0)).norm() < 0.35);
+    }
+
+    #[test]
+    fn no_path_when_the_gap_is_too_narrow() {
+        let grid = room_scan_grid();
+        // A clearance of 0.8 m does not fit through a 1.5 m gap.
+        assert!(grid.plan(Point2::new(1.5, 1.0), Point2::new(4.5, 1.0), 0.8, 0.3).is_none());
+    }
+
+    #[test]
+    fn cells_are_classified() {
+        let grid = room_scan_grid();
+        assert_eq!(grid.cell(grid.cell_of(Point2::new(1.0, 1.0)).unwrap()), Cell::Free);
+        assert_eq!(grid.cell(grid.cell_of(Point2::new(3.0, 1.0)).unwrap()), Cell::Occupied);
+        assert_eq!(grid.cell(grid.cell_of(Point2::new(6.5, 4.5)).unwrap()), Cell::Unknown);
+    }
+}

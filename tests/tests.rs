@@ -1,0 +1,3 @@
+//! End-to-end tests of smartrob, in one test binary (one link step on small machines).
+
+mod cli;
