@@ -62,7 +62,7 @@ pub struct LogRun {
 pub fn run_log(path: &Path, config: &LogRunConfig, progress: &mut dyn FnMut(usize)) -> Result<LogRun, LogError> {
     let clock = std::time::Instant::now();
     let mut reader = open_log(path, config.log.clone())?;
-    let mut extractor = Extractor::new(config.extraction);
+    let mut extractor = Extractor::new(config.extraction.clone());
     let mut slam = Slam::new(config.slam);
     let mut run = LogRun {
         source: path.to_path_buf(),

@@ -169,7 +169,7 @@ pub fn run_exploration(
 ) -> Result<RunResult, RunError> {
     let clock = std::time::Instant::now();
     let mut sim = Simulator::new(world, config.sim, config.seed);
-    let mut extractor = Extractor::new(config.extraction);
+    let mut extractor = Extractor::new(config.extraction.clone());
     let mut slam = Slam::new(config.slam);
     let mut explorer = Explorer::new(config.explorer);
     let map_to_world = sim.true_pose();
