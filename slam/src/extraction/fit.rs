@@ -84,9 +84,6 @@ pub(crate) struct LineFit {
     w_sum: f64,
     /// R = λ_max − λ_min of the weighted scatter: Σ wᵢ (eᵢ² − dᵢ²).
     spread: f64,
-    /// The weighted moments the line came from, and the origin they are taken about.
-    moments: Moments,
-    origin: (f64, f64),
 }
 
 impl LineFit {
@@ -107,26 +104,17 @@ impl LineFit {
         d * d <= gate2 * variance
     }
 
-    /// Whether `p`, one of the points of the fit, is an outlier: [`LineFit::accepts`] rejects it
-    /// against the line of the other points (an externally studentised residual; the fit
-    /// without it is one subtraction of moments away). `false` when the other points define no
-    /// line.
+    /// Whether `p`, one of the points of the fit, is an outlier: its externally studentised
+    /// residual t² = d² / (σ²(1 − h)) exceeds `gate2`, with σ² = 1/w its normal variance and
+    /// h = w·(1/W + e²/R) its leverage (the information form of the line's variance at the
+    /// point's abscissa e). With σ known this equals testing the point against the line of the
+    /// other points, without refitting. `false` when the point alone fixes the line (h ≥ 1).
     pub fn rejects_own_point(&self, p: &ScanPoint, gate2: f64) -> bool {
         let w = 1.0 / p.normal_variance(self.weight_nx, self.weight_ny);
-        let (qx, qy) = (p.x - self.origin.0, p.y - self.origin.1);
-        let (wx, wy) = (w * qx, w * qy);
-        let m = self.moments;
-        let rest = Moments {
-            w_sum: m.w_sum - w,
-            sx: m.sx - wx,
-            sy: m.sy - wy,
-            sxx: m.sxx - wx * qx,
-            syy: m.syy - wy * qy,
-            sxy: m.sxy - wx * qy,
-        };
-        let tolerance = 1e-9 * (m.sxx.abs() + m.syy.abs());
-        line_from_moments(&rest, self.origin, (self.weight_nx, self.weight_ny), tolerance)
-            .is_some_and(|others| !others.accepts(p, gate2))
+        let d = self.nx * p.x + self.ny * p.y - self.r;
+        let e = -self.ny * (p.x - self.cx) + self.nx * (p.y - self.cy);
+        let leverage = w * (1.0 / self.w_sum + e * e / self.spread);
+        leverage < 1.0 && d * d * w > gate2 * (1.0 - leverage)
     }
 
     /// α, radians in (-π, π].
@@ -254,7 +242,7 @@ fn line_from_moments(
         c = -c;
         s = -s;
     }
-    Some(LineFit { nx: c, ny: s, r, weight_nx: n0x, weight_ny: n0y, cx, cy, w_sum, spread, moments: *moments, origin })
+    Some(LineFit { nx: c, ny: s, r, weight_nx: n0x, weight_ny: n0y, cx, cy, w_sum, spread })
 }
 
 /// First-order covariance (σ_αα, σ_αr, σ_rr) of `fit` over the same `points`, propagated from
