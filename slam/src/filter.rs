@@ -111,8 +111,8 @@ pub struct SlamConfig {
     /// The association (default [`Association::Jcbb`]). Measured on the crate's synthetic
     /// sequences (`tests/consistency.rs`, 50 seeded runs each, full EKF): on the nominal loop
     /// both make no wrong pairing; on the cluttered room with 6× the odometry noise and a scan
-    /// every 1.2 m, nearest neighbour paired 149 of 5853 observations with the wrong wall
-    /// (2.5%) and JCBB 113 of 5825 (1.9%), with a lower pose NEES (6.4 against 7.6). JCBB costs
+    /// every 1.2 m, nearest neighbour paired 149 of 5911 observations with the wrong wall
+    /// (2.5%) and JCBB 120 of 5885 (2.0%), at a similar pose NEES (7.7 and 7.6). JCBB costs
     /// more only when observations have several candidates.
     pub association: Association,
     /// Probability of the individual χ²(2) gate and of the joint χ²(2k) gate (default 0.99:
@@ -166,6 +166,16 @@ pub struct SlamConfig {
     pub drop_fraction: f64,
     /// See [`SlamConfig::drop_max_observations`] (default 3).
     pub drop_min_samples: usize,
+    /// Recovery from odometry failures (collisions, wheel slip), default
+    /// `Some([0.1 m, 0.1 m, 10°])`: when the map is not empty, at least
+    /// [`SlamConfig::recovery_min_observations`] observations are valid and fewer than a third of
+    /// them pair, the association is retried after adding these standard deviations (x, y, φ in
+    /// the map frame) to the pose uncertainty; the retry is kept, and the inflation with it, if it
+    /// pairs at least that many observations and at least twice as many as before. `None`
+    /// disables it.
+    pub recovery_sigma: Option<[f64; 3]>,
+    /// See [`SlamConfig::recovery_sigma`] (default 3).
+    pub recovery_min_observations: usize,
     /// Node budget of one JCBB search (default 20 000); the best hypothesis found so far is
     /// used when it runs out.
     pub jcbb_node_budget: usize,
@@ -193,6 +203,8 @@ impl Default for SlamConfig {
             drop_margin: 0.2,
             drop_fraction: 0.5,
             drop_min_samples: 3,
+            recovery_sigma: Some([0.1, 0.1, 10f64.to_radians()]),
+            recovery_min_observations: 3,
             jcbb_node_budget: 20_000,
             chain: ChainConfig::default(),
         }
@@ -266,6 +278,9 @@ pub struct UpdateReport {
     pub merged: Vec<(LineId, LineId)>,
     /// Lines dropped by the contradiction rule.
     pub removed: Vec<LineId>,
+    /// True when this update inflated the pose covariance to recover from an odometry failure
+    /// (see [`SlamConfig::recovery_sigma`]).
+    pub recovered: bool,
 }
 
 impl UpdateReport {
@@ -528,27 +543,36 @@ impl Slam {
             ..UpdateReport::default()
         };
 
-        // 1. Gating.
-        let candidates = self.gate_all(segments, &mut report);
-        // 2. Association.
-        let choice: Vec<Option<usize>> = match self.config.association {
-            Association::NearestNeighbour => association::nearest_neighbour(&candidates),
-            Association::Jcbb => {
-                let max_k = candidates.iter().filter(|c| !c.is_empty()).count();
-                for k in 1..=max_k {
-                    self.gate(k);
+        // 1. Gating and 2. association.
+        let blank = report.clone();
+        let (mut candidates, mut choice) = self.associate(segments, &mut report);
+        // Recovery from an odometry failure (a collision, wheel slip): when most observations
+        // fail against a map that should explain them, retry with the pose covariance inflated
+        // and keep the retry if it pairs clearly more.
+        let valid = report.observations.iter().filter(|o| o.rejected != Some(RejectReason::InvalidObservation)).count();
+        let paired = choice.iter().flatten().count();
+        if let Some(sigma) = self.config.recovery_sigma {
+            if !self.features.is_empty() && valid >= self.config.recovery_min_observations && 3 * paired < valid {
+                let backup = self.estimator.clone();
+                let q = Matrix3::from_diagonal(&nalgebra::Vector3::new(
+                    sigma[0] * sigma[0],
+                    sigma[1] * sigma[1],
+                    sigma[2] * sigma[2],
+                ));
+                self.estimator.predict(Pose2::IDENTITY, &q);
+                let mut retry_report = blank;
+                let (retry_candidates, retry_choice) = self.associate(segments, &mut retry_report);
+                let retry_paired = retry_choice.iter().flatten().count();
+                if retry_paired >= self.config.recovery_min_observations && retry_paired >= 2 * paired.max(1) {
+                    report = retry_report;
+                    report.recovered = true;
+                    candidates = retry_candidates;
+                    choice = retry_choice;
+                } else {
+                    self.estimator = backup;
                 }
-                let gates = self.gates.clone();
-                let gate = move |k: usize| gates[2 * k];
-                association::jcbb(
-                    &candidates,
-                    &CovarianceView(self.estimator.as_ref()),
-                    &gate,
-                    self.config.jcbb_node_budget,
-                )
-                .choice
             }
-        };
+        }
         let mut pairings = Vec::new();
         let mut paired_obs = Vec::new();
         for (i, c) in choice.iter().enumerate() {
@@ -619,6 +643,35 @@ impl Slam {
         self.merge_touched(&touched, &mut report);
         self.drop_contradicted(extraction, &mut report);
         report
+    }
+
+    /// Gating (step 1) and association (step 2): the candidates of every observation and the
+    /// chosen one (an index into its candidates) or none.
+    fn associate(
+        &mut self,
+        segments: &[LineObservation],
+        report: &mut UpdateReport,
+    ) -> (Vec<Vec<Candidate>>, Vec<Option<usize>>) {
+        let candidates = self.gate_all(segments, report);
+        let choice = match self.config.association {
+            Association::NearestNeighbour => association::nearest_neighbour(&candidates),
+            Association::Jcbb => {
+                let max_k = candidates.iter().filter(|c| !c.is_empty()).count();
+                for k in 1..=max_k {
+                    self.gate(k);
+                }
+                let gates = self.gates.clone();
+                let gate = move |k: usize| gates[2 * k];
+                association::jcbb(
+                    &candidates,
+                    &CovarianceView(self.estimator.as_ref()),
+                    &gate,
+                    self.config.jcbb_node_budget,
+                )
+                .choice
+            }
+        };
+        (candidates, choice)
     }
 
     /// Individual gating of every observation against every map line (step 1).

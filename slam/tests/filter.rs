@@ -272,3 +272,44 @@ fn bad_odometry_is_ignored() {
         assert_eq!(slam.config().filter, filter);
     }
 }
+
+#[test]
+fn recovers_from_an_unseen_turn_instead_of_doubling_the_walls() {
+    // The robot is knocked 0.12 rad and 0.1 m sideways (a collision) while odometry reports
+    // nothing: every observation fails the gate. With recovery the filter finds the pose again
+    // and adds no line; without it, every wall is doubled.
+    let world = World::default().rectangle((-2.0, -2.0), (5.0, 3.0)).rectangle((1.0, 0.8), (1.8, 1.4));
+    for filter in FILTERS {
+        for recovery in [true, false] {
+            let mut rng = StdRng::seed_from_u64(4);
+            let config = SlamConfig {
+                filter,
+                recovery_sigma: if recovery { SlamConfig::default().recovery_sigma } else { None },
+                ..SlamConfig::default()
+            };
+            let mut slam = Slam::new(config);
+            let scanner = Scanner::default();
+            let truth = path(&[Pose2::IDENTITY, Pose2::new(1.0, 0.0, 0.0)], 0.2, 0.1);
+            for w in truth.windows(2) {
+                slam.predict(&odometry(w[0].between(w[1]), &OdometryNoiseModel::default(), &mut rng));
+                slam.update(&observe(&world, w[1], &scanner, &mut rng).extraction);
+            }
+            let lines_before = slam.lines().len();
+            let knocked = truth.last().unwrap().compose(Pose2::new(0.0, 0.1, 0.12));
+            slam.predict(&still());
+            let report = slam.update(&observe(&world, knocked, &scanner, &mut rng).extraction);
+            let pose = slam.pose();
+            let error = (pose.x - knocked.x).hypot(pose.y - knocked.y);
+            if recovery {
+                assert!(report.recovered, "{filter}: {report:#?}");
+                assert!(report.new_lines.is_empty(), "{filter}: {report:#?}");
+                assert!(error < 0.03, "{filter}: position error {error:.3} m after recovery");
+                assert!(smartrob_slam::wrap_angle(pose.phi - knocked.phi).abs() < 0.01);
+                assert_eq!(slam.lines().len(), lines_before);
+            } else {
+                assert!(!report.recovered);
+                assert!(report.new_lines.len() >= 3, "{filter}: without recovery the walls double: {report:#?}");
+            }
+        }
+    }
+}
