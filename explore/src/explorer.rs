@@ -8,7 +8,7 @@
 //! wheel speeds. It never reads the simulator's ground truth.
 
 use crate::grid::OccupancyGrid;
-use nalgebra::{Point2, Vector2};
+use nalgebra::Point2;
 use serde::Serialize;
 use smartrob_slam::chain::OpenEnd;
 use smartrob_slam::filter::Slam;
@@ -145,19 +145,15 @@ pub struct ExplorerStats {
     pub blacklisted: Vec<Blacklisted>,
 }
 
-/// A scan kept for the planning grid: the estimated pose and the hit points in the robot frame.
-#[derive(Debug, Clone)]
-struct Keyframe {
-    pose: Pose2,
-    points: Vec<Point2<f64>>,
-}
-
 /// The chain-closing wall follower.
 #[derive(Debug, Clone)]
 pub struct Explorer {
     config: ExplorerConfig,
     mode: Mode,
-    keyframes: Vec<Keyframe>,
+    /// Occupancy grid of the keyframes seen so far, at their estimated poses.
+    grid: OccupancyGrid,
+    /// Pose of the last scan inserted into the grid.
+    last_keyframe: Option<Pose2>,
     last_pose: Option<Pose2>,
     progress_anchor: (Point2<f64>, f64),
     stats: ExplorerStats,
@@ -171,7 +167,8 @@ impl Explorer {
         Explorer {
             config,
             mode: Mode::FindWall,
-            keyframes: Vec::new(),
+            grid: OccupancyGrid::empty(0.05),
+            last_keyframe: None,
             last_pose: None,
             progress_anchor: (Point2::origin(), 0.0),
             stats: ExplorerStats::default(),
@@ -314,46 +311,28 @@ impl Explorer {
         self.stats.blacklisted.push(Blacklisted { point: [point.x, point.y], reason: reason.to_string() });
     }
 
+    /// Inserts the scan into the planning grid when the robot has moved or turned enough since
+    /// the last one (a keyframe).
     fn keep_keyframe(&mut self, pose: Pose2, points: &[Point2<f64>]) {
-        let far = self.keyframes.last().is_none_or(|k| {
-            (k.pose.x - pose.x).hypot(k.pose.y - pose.y) > 0.3 || wrap_angle(k.pose.phi - pose.phi).abs() > 0.3
-        });
+        let far = self
+            .last_keyframe
+            .is_none_or(|k| (k.x - pose.x).hypot(k.y - pose.y) > 0.3 || wrap_angle(k.phi - pose.phi).abs() > 0.3);
         if far && !points.is_empty() {
-            self.keyframes.push(Keyframe { pose, points: points.to_vec() });
+            self.grid.insert_scan_growing(pose, points);
+            self.last_keyframe = Some(pose);
         }
     }
 
     /// The occupancy grid of everything seen so far, at the poses estimated when it was seen.
     #[must_use]
-    pub fn grid(&self) -> Option<OccupancyGrid> {
-        let mut min = Point2::new(f64::INFINITY, f64::INFINITY);
-        let mut max = Point2::new(f64::NEG_INFINITY, f64::NEG_INFINITY);
-        for k in &self.keyframes {
-            for p in &k.points {
-                let q = k.pose.transform_point(*p);
-                min = Point2::new(min.x.min(q.x), min.y.min(q.y));
-                max = Point2::new(max.x.max(q.x), max.y.max(q.y));
-            }
-        }
-        if !min.x.is_finite() {
-            return None;
-        }
-        let pad = Vector2::new(1.0, 1.0);
-        let mut grid = OccupancyGrid::new(min - pad, max + pad, 0.05);
-        for k in &self.keyframes {
-            grid.insert_scan(k.pose, &k.points);
-        }
-        Some(grid)
+    pub fn grid(&self) -> &OccupancyGrid {
+        &self.grid
     }
 
     /// After a contour closed (or a travel failed): go to the nearest reachable open end, or end.
     fn choose_next(&mut self, time: f64, slam: &Slam) -> Twist {
         let pose = slam.pose();
         let here = Point2::new(pose.x, pose.y);
-        let Some(grid) = self.grid() else {
-            self.mode = Mode::Done(EndReason::NoReachableOpenEnds);
-            return Twist::default();
-        };
         loop {
             let mut candidates: Vec<OpenEnd> = open_ends(slam)
                 .into_iter()
@@ -373,7 +352,7 @@ impl Explorer {
             // Stand beyond the open end, on the free side, where the unseen continuation of the
             // wall will come into view.
             let goal = end.point + end.outward * 0.6;
-            match grid.plan(here, goal, self.config.clearance, 0.9) {
+            match self.grid.plan(here, goal, self.config.clearance, 0.9) {
                 Some(path) => {
                     self.stats.paths_planned += 1;
                     self.mode = Mode::Travel { path, next: 0, target: end.point, started: time };

@@ -55,6 +55,67 @@ impl OccupancyGrid {
         }
     }
 
+    /// An empty grid that grows as scans are inserted (see [`OccupancyGrid::insert_scan_growing`]).
+    #[must_use]
+    pub fn empty(resolution: f64) -> Self {
+        OccupancyGrid {
+            origin: Point2::origin(),
+            resolution,
+            width: 0,
+            height: 0,
+            log_odds: Vec::new(),
+            seen: Vec::new(),
+        }
+    }
+
+    /// Grows the grid (keeping its cells) so that it covers `[min, max]`, with a margin so that
+    /// growing stays rare.
+    fn cover(&mut self, min: Point2<f64>, max: Point2<f64>) {
+        const MARGIN: f64 = 3.0;
+        let res = self.resolution;
+        let old_max = Point2::new(self.origin.x + self.width as f64 * res, self.origin.y + self.height as f64 * res);
+        let empty = self.width == 0;
+        if !empty && min.x >= self.origin.x && min.y >= self.origin.y && max.x <= old_max.x && max.y <= old_max.y {
+            return;
+        }
+        let (mut new_min, mut new_max) =
+            (min - nalgebra::Vector2::new(MARGIN, MARGIN), max + nalgebra::Vector2::new(MARGIN, MARGIN));
+        if !empty {
+            // Keep cell boundaries aligned with the old grid.
+            new_min.x = self.origin.x - ((self.origin.x - new_min.x.min(self.origin.x)) / res).ceil() * res;
+            new_min.y = self.origin.y - ((self.origin.y - new_min.y.min(self.origin.y)) / res).ceil() * res;
+            new_max = Point2::new(new_max.x.max(old_max.x), new_max.y.max(old_max.y));
+        }
+        let mut grown = OccupancyGrid::new(new_min, new_max, res);
+        if !empty {
+            let dx = ((self.origin.x - grown.origin.x) / res).round() as usize;
+            let dy = ((self.origin.y - grown.origin.y) / res).round() as usize;
+            for y in 0..self.height {
+                let src = y * self.width;
+                let dst = (y + dy) * grown.width + dx;
+                grown.log_odds[dst..dst + self.width].copy_from_slice(&self.log_odds[src..src + self.width]);
+                grown.seen[dst..dst + self.width].copy_from_slice(&self.seen[src..src + self.width]);
+            }
+        }
+        *self = grown;
+    }
+
+    /// Like [`OccupancyGrid::insert_scan`], growing the grid first so that every beam fits.
+    pub fn insert_scan_growing(&mut self, pose_map_robot: Pose2, hits_in_robot: &[Point2<f64>]) {
+        let origin = Point2::new(pose_map_robot.x, pose_map_robot.y);
+        let (mut min, mut max) = (origin, origin);
+        for hit in hits_in_robot {
+            let p = pose_map_robot.transform_point(*hit);
+            min = Point2::new(min.x.min(p.x), min.y.min(p.y));
+            max = Point2::new(max.x.max(p.x), max.y.max(p.y));
+        }
+        if !(min.x.is_finite() && min.y.is_finite() && max.x.is_finite() && max.y.is_finite()) {
+            return;
+        }
+        self.cover(min, max);
+        self.insert_scan(pose_map_robot, hits_in_robot);
+    }
+
     /// Cell index of a point, `None` outside.
     #[must_use]
     pub fn cell_of(&self, p: Point2<f64>) -> Option<(i32, i32)> {
@@ -320,6 +381,28 @@ mod tests {
         let grid = room_scan_grid();
         // A clearance of 0.8 m does not fit through a 1.5 m gap.
         assert!(grid.plan(Point2::new(1.5, 1.0), Point2::new(4.5, 1.0), 0.8, 0.3).is_none());
+    }
+
+    #[test]
+    fn growing_grid_equals_a_grid_built_at_full_size() {
+        let poses = [Pose2::new(0.0, 0.0, 0.3), Pose2::new(6.0, -4.0, 2.0), Pose2::new(-9.0, 7.5, -1.0)];
+        let hits: Vec<Point2<f64>> =
+            (0..60).map(|i| Point2::new(2.0 + 0.1 * f64::from(i), -1.5 + 0.05 * f64::from(i))).collect();
+        let mut growing = OccupancyGrid::empty(0.05);
+        for pose in poses {
+            growing.insert_scan_growing(pose, &hits);
+        }
+        let mut full = OccupancyGrid::new(
+            growing.origin,
+            growing.origin + nalgebra::Vector2::new(growing.width as f64 * 0.05, growing.height as f64 * 0.05),
+            0.05,
+        );
+        for pose in poses {
+            full.insert_scan(pose, &hits);
+        }
+        assert_eq!((growing.width, growing.height), (full.width, full.height));
+        assert_eq!(growing.log_odds, full.log_odds);
+        assert_eq!(growing.seen, full.seen);
     }
 
     #[test]
