@@ -12,7 +12,9 @@
 //!    the map segment or leave a gap of at most [`SlamConfig::max_association_gap`] (widened by
 //!    twice the along-line σ of the endpoints from the pose uncertainty). Two collinear walls
 //!    with a doorway between them are different features.
-//! 2. **Association**: nearest neighbour or JCBB (Neira & Tardós 2001) over the gated pairs.
+//! 2. **Association**: nearest neighbour or JCBB (Neira & Tardós 2001) over the gated pairs. When
+//!    fewer than a third of the observations pair, the pose covariance is inflated once and the
+//!    association retried (recovery from collisions and wheel slip, [`SlamConfig::recovery_sigma`]).
 //! 3. **Update** of the estimator with all pairings at once.
 //! 4. **Maintenance**: endpoints re-projected on the updated lines and extended by the
 //!    observed segments; unmatched observations (long enough) become new lines; lines that now
