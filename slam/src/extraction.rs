@@ -55,6 +55,10 @@ pub struct ExtractionConfig {
     /// Split a piece when a point lies farther than this from its chord, metres. Default 0.05 m:
     /// above the ±20 mm worst-case range error at both chord ends plus the point's own.
     pub split_distance: f64,
+    /// …and farther than this many standard deviations of its offset from the chord (its own
+    /// normal σ and the chord ends', so that noisier scans, e.g. with bearing noise, are not cut
+    /// at their noise). Default 3: below `split_distance` for σ_ρ ≤ 9 mm.
+    pub split_sigma: f64,
     /// Fewest points for a segment. Default 5.
     pub min_points: usize,
     /// Shortest segment kept, metres (endpoint to endpoint). Default 0.25 m, so that a 0.30 m wall
@@ -81,6 +85,7 @@ impl Default for ExtractionConfig {
             breakpoint_lambda: 10f64.to_radians(),
             breakpoint_sigma_factor: 3.0,
             split_distance: 0.05,
+            split_sigma: 3.0,
             min_points: 5,
             min_length: 0.25,
             merge_chi2: 9.21,
@@ -101,6 +106,10 @@ struct Piece {
     /// The range changed since `fit` was computed.
     stale: bool,
 }
+
+/// Neighbouring pieces whose normals differ by less than this sine (≈ 11.5°) may be merged when
+/// one line explains all their points, whatever the χ² test says.
+const MERGE_MAX_SINE: f64 = 0.2;
 
 /// Most points [`Extractor`] trims from each end of a segment as outliers.
 const MAX_TRIM: usize = 2;
@@ -162,6 +171,7 @@ impl Extractor {
         for v in [
             &mut config.breakpoint_sigma_factor,
             &mut config.split_distance,
+            &mut config.split_sigma,
             &mut config.min_length,
             &mut config.merge_chi2,
             &mut config.trim_sigma,
@@ -433,7 +443,7 @@ impl Extractor {
         let first_piece = self.pieces.len();
         while let Some((s, e)) = self.stack.pop() {
             if e - s >= 2 {
-                if let Some(k) = split_point(&self.points, s, e, self.config.split_distance) {
+                if let Some(k) = split_point(&self.points, s, e, self.config.split_distance, self.config.split_sigma) {
                     let (left, right) = divide(&self.points, s, k, e, self.config.split_distance);
                     self.stack.push(right);
                     self.stack.push(left);
@@ -447,16 +457,27 @@ impl Extractor {
         self.adjust_boundaries(first_piece);
 
         // Merge adjacent collinear pieces (χ², 2 dof), greedily from the left. Only pieces that
-        // stand for a line take part: a two-point fit is consistent with almost any line.
+        // stand for a line take part: a two-point fit is consistent with almost any line. A split
+        // made at the noise (an end point and an interior point off in opposite directions) leaves
+        // pieces whose lines fail the χ² test by selection; near-parallel neighbours are merged
+        // too when one line explains all their points as the split test would have wanted.
         let min_line = self.config.min_points.max(3);
         let mut write = first_piece;
         for read in first_piece + 1..self.pieces.len() {
             let (current, next) = (self.pieces[write], self.pieces[read]);
             let lines = current.hi - current.lo >= min_line && next.hi - next.lo >= min_line;
             let merged = match (current.fit, next.fit) {
-                (Some(a), Some(b)) if lines && collinearity_chi2(&a, &b) <= self.config.merge_chi2 => self
-                    .fast_fit(current.lo, next.hi)
-                    .map(|fit| Piece { lo: current.lo, hi: next.hi, fit: Some(fit), stale: false }),
+                (Some(a), Some(b)) if lines => {
+                    let collinear = collinearity_chi2(&a, &b) <= self.config.merge_chi2;
+                    let parallel = (a.nx * b.ny - a.ny * b.nx).abs() < MERGE_MAX_SINE;
+                    if collinear || parallel {
+                        self.fast_fit(current.lo, next.hi)
+                            .filter(|fit| collinear || self.explains(current.lo, next.hi, fit))
+                            .map(|fit| Piece { lo: current.lo, hi: next.hi, fit: Some(fit), stale: false })
+                    } else {
+                        None
+                    }
+                }
                 _ => None,
             };
             match merged {
@@ -469,6 +490,16 @@ impl Extractor {
         }
         self.pieces.truncate(write + 1);
         self.trim_ends(first_piece, lo, hi);
+    }
+
+    /// Whether `fit` explains every point of `[lo, hi)` by the split test: no point both farther
+    /// than `split_distance` and than `split_sigma` of its normal σ from the line.
+    fn explains(&self, lo: usize, hi: usize, fit: &LineFit) -> bool {
+        let (limit, sigmas2) = (self.config.split_distance, self.config.split_sigma * self.config.split_sigma);
+        self.points[lo..hi].iter().all(|p| {
+            let d = fit.nx * p.x + fit.ny * p.y - fit.r;
+            d.abs() <= limit || d * d <= sigmas2 * p.normal_variance(fit.nx, fit.ny)
+        })
     }
 
     /// Moves the points next to each boundary between adjacent pieces (from `first` on) to the
@@ -714,9 +745,10 @@ fn chord_distance(points: &[ScanPoint], a: usize, b: usize, k: usize) -> f64 {
 }
 
 /// Iterative end-point fit step on the inclusive span `[s, e]` (e ≥ s + 2): the interior point
-/// farthest from the chord, if farther than `threshold`.
+/// farthest from the chord, if farther than `threshold` and than `sigmas` standard deviations of
+/// its offset (its own normal variance and those of the two chord ends, for noisier scans).
 #[inline]
-fn split_point(points: &[ScanPoint], s: usize, e: usize, threshold: f64) -> Option<usize> {
+fn split_point(points: &[ScanPoint], s: usize, e: usize, threshold: f64, sigmas: f64) -> Option<usize> {
     let (ps, pe) = (&points[s], &points[e]);
     let (dx, dy) = (pe.x - ps.x, pe.y - ps.y);
     let len2 = dx * dx + dy * dy;
@@ -730,7 +762,15 @@ fn split_point(points: &[ScanPoint], s: usize, e: usize, threshold: f64) -> Opti
                 best = (k, cross);
             }
         }
-        (best.1 > threshold * len2.sqrt()).then_some(s + 1 + best.0)
+        let k = s + 1 + best.0;
+        if best.1 <= threshold * len2.sqrt() {
+            return None;
+        }
+        let len = len2.sqrt();
+        let (nx, ny) = (-dy / len, dx / len);
+        let variance = points[k].normal_variance(nx, ny) + ps.normal_variance(nx, ny) + pe.normal_variance(nx, ny);
+        let deviation = best.1 / len;
+        (deviation * deviation > sigmas * sigmas * variance).then_some(k)
     } else {
         // Chord ends coincide: split at the point farthest from them.
         for (k, p) in points.iter().enumerate().take(e).skip(s + 1) {

@@ -133,11 +133,18 @@ fn truncated_noise(rng: &mut StdRng) -> f64 {
 }
 
 /// Ray-casts `walls_in_world` from `pose_world_robot` with `scanners`; noisy when `rng` is given.
-fn scene(
+fn scene(walls_in_world: &[Wall], pose_world_robot: Pose2, scanners: &[Scanner], rng: Option<&mut StdRng>) -> Scene {
+    scene_with_bearing_noise(walls_in_world, pose_world_robot, scanners, rng, 0.0)
+}
+
+/// As [`scene`], each beam also cast `N(0, sigma_bearing²)` off its nominal bearing (reported at
+/// the nominal one, with `sigma_bearing` in the scan).
+fn scene_with_bearing_noise(
     walls_in_world: &[Wall],
     pose_world_robot: Pose2,
     scanners: &[Scanner],
     mut rng: Option<&mut StdRng>,
+    sigma_bearing: f64,
 ) -> Scene {
     let walls_in_robot: Vec<Wall> = walls_in_world
         .iter()
@@ -153,7 +160,12 @@ fn scene(
         let mut ranges = Vec::with_capacity(sc.beams);
         let mut beam_hits = Vec::with_capacity(sc.beams);
         for i in 0..sc.beams {
-            let bearing = sc.robot_from_sensor.phi + sc.angle_min + sc.angle_increment * i as f64;
+            let mut bearing = sc.robot_from_sensor.phi + sc.angle_min + sc.angle_increment * i as f64;
+            if sigma_bearing > 0.0 {
+                if let Some(r) = rng.as_deref_mut() {
+                    bearing += Normal::new(0.0, sigma_bearing).unwrap().sample(r);
+                }
+            }
             let dir = Vector2::new(bearing.cos(), bearing.sin());
             match cast(&walls_in_robot, origin, dir) {
                 Some((t, index)) if t <= 8.0 => {
@@ -175,7 +187,7 @@ fn scene(
             range_min: 0.1,
             range_max: 8.5,
             sigma_range: effective_sigma(),
-            sigma_bearing: 0.0,
+            sigma_bearing,
             ranges,
         });
         hits.push(beam_hits);
@@ -381,6 +393,43 @@ fn reported_covariance_matches_monte_carlo() {
     let band = 4.0 * 2.0 / (nees_count as f64).sqrt();
     println!("mean NEES {mean_nees:.3} over {nees_count} lines (band 2 ± {band:.3})");
     assert!((mean_nees - 2.0).abs() <= band, "mean NEES {mean_nees:.3}");
+}
+
+/// With bearing noise as well (σ_θ = 0.2°, about the LMS200 beam width), the tangential part of
+/// each point's covariance is propagated too: on walls seen obliquely it dominates.
+#[test]
+fn bearing_noise_is_propagated() {
+    let runs = 1000;
+    let sigma_bearing = 0.2f64.to_radians();
+    // Two walls seen at 30°–70° incidence from the front scanner only.
+    let walls = vec![wall(1.5, -4.0, 4.5, -0.5), wall(1.0, 2.5, 4.0, 0.5)];
+    let mut r = rng(18);
+    let mut errors: Vec<Vec<Vector2<f64>>> = vec![Vec::new(); walls.len()];
+    let mut reported = vec![Matrix2::zeros(); walls.len()];
+    let mut extractor = Extractor::default();
+    for _ in 0..runs {
+        let s = scene_with_bearing_noise(&walls, Pose2::IDENTITY, &front_only(1.0), Some(&mut r), sigma_bearing);
+        let ex = extractor.extract(&s.set);
+        for (k, w) in s.walls_in_robot.iter().enumerate() {
+            let on = segments_on(&ex, w);
+            assert_eq!(on.len(), 1, "wall {k}\n{}", describe(&ex, &s.walls_in_robot));
+            let (d, cov) = line_error(&ex.segments[on[0]], true_line(w));
+            errors[k].push(d);
+            reported[k] += cov;
+        }
+    }
+    for k in 0..walls.len() {
+        let n = errors[k].len() as f64;
+        let mean: Vector2<f64> = errors[k].iter().sum::<Vector2<f64>>() / n;
+        let sample: Matrix2<f64> =
+            errors[k].iter().map(|e| (e - mean) * (e - mean).transpose()).sum::<Matrix2<f64>>() / (n - 1.0);
+        let model = reported[k] / n;
+        for (i, name) in [(0, "alpha"), (1, "r")] {
+            let ratio = sample[(i, i)] / model[(i, i)];
+            println!("bearing noise, wall {k} {name}: sample/reported variance {ratio:.3}");
+            assert!((0.8..=1.25).contains(&ratio), "wall {k} {name}: sample/reported variance {ratio:.3}");
+        }
+    }
 }
 
 /// NEES of every extracted line against the wall it lies on, over many poses in a room with a
