@@ -74,10 +74,10 @@ pub struct ExplorerConfig {
     pub stop_distance: f64,
     /// Clearance from obstacles for planned paths (robot circumradius ≈ 0.35 m + margin), metres.
     pub clearance: f64,
-    /// Distance the robot must move away from where a contour was joined before returning there
-    /// can close it, metres.
+    /// Distance the robot must travel along a contour before meeting its own trail again can
+    /// close it, metres.
     pub leave_distance: f64,
-    /// Distance to the joining point that counts as back, metres.
+    /// Distance to the earlier trail that counts as having come round, metres.
     pub return_distance: f64,
     /// Time without 0.25 m of progress after which the run is stuck, seconds.
     pub stuck_time: f64,
@@ -92,8 +92,8 @@ impl Default for ExplorerConfig {
             max_turn_rate: 1.2,
             stop_distance: 0.30,
             clearance: 0.45,
-            leave_distance: 1.5,
-            return_distance: 0.5,
+            leave_distance: 2.5,
+            return_distance: 0.35,
             stuck_time: 40.0,
         }
     }
@@ -113,8 +113,10 @@ pub struct Twist {
 enum Mode {
     /// Drive straight until a wall is close, then start following it.
     FindWall,
-    /// Follow the contour joined at `joined` (map frame).
-    Follow { joined: Point2<f64>, travelled: f64, left_join: bool },
+    /// Follow the contour joined at `joined` (map frame); `trail` holds the path so far (a point
+    /// every 0.2 m with the distance travelled when it was passed).
+    /// `target` is the open end that the robot travelled to before joining, if any.
+    Follow { joined: Point2<f64>, travelled: f64, trail: Vec<(Point2<f64>, f64)>, target: Option<Point2<f64>> },
     /// Drive along a planned path to an open end.
     Travel { path: Vec<Point2<f64>>, next: usize, target: Point2<f64>, started: f64 },
     /// Back off after a bump, then resume.
@@ -247,25 +249,33 @@ impl Explorer {
             }
             Mode::FindWall => {
                 if scan.front_clearance < self.config.follow_distance {
-                    self.mode = Mode::Follow { joined: here, travelled: 0.0, left_join: false };
+                    self.mode = Mode::Follow { joined: here, travelled: 0.0, trail: vec![(here, 0.0)], target: None };
                     return self.follow(&scan);
                 }
                 let v = self.config.speed * ((scan.front_clearance - self.config.stop_distance) / 1.0).clamp(0.2, 1.0);
                 Twist { v, omega: 0.0 }
             }
-            Mode::Follow { joined, travelled, left_join } => {
+            Mode::Follow { joined, travelled, trail, target } => {
                 *travelled += moved;
-                let away = (here - *joined).norm();
-                if away > self.config.leave_distance {
-                    *left_join = true;
+                let mut came_round = false;
+                if trail.last().is_none_or(|(p, _)| (here - p).norm() > 0.2) {
+                    // The contour is closed once the robot meets the trail it left at least
+                    // `leave_distance` of travel ago: wall following has come round.
+                    let horizon = *travelled - self.config.leave_distance;
+                    came_round = trail
+                        .iter()
+                        .take_while(|(_, s)| *s < horizon)
+                        .any(|(p, _)| (here - p).norm() < self.config.return_distance);
+                    trail.push((here, *travelled));
                 }
-                if *left_join && away < self.config.return_distance {
+                if came_round {
                     self.stats.contours_closed += 1;
-                    let joined = *joined;
-                    // Open ends near where this contour was joined are still open after going
-                    // around it: following them again would loop.
+                    let (joined, target) = (*joined, *target);
+                    // Open ends near where this contour was joined, and the one the robot came
+                    // for, are still open after going around it: following them again would loop.
                     for end in open_ends(slam) {
-                        if (end.point - joined).norm() < 1.0 {
+                        let came_for = target.is_some_and(|t| (end.point - t).norm() < 0.5);
+                        if came_for || (end.point - joined).norm() < 1.0 {
                             self.set_aside(end.point, "still open after following its contour");
                         }
                     }
@@ -279,6 +289,12 @@ impl Explorer {
             }
             Mode::Travel { path, next, target, started } => {
                 let target = *target;
+                let join = |here: Point2<f64>| Mode::Follow {
+                    joined: here,
+                    travelled: 0.0,
+                    trail: vec![(here, 0.0)],
+                    target: Some(target),
+                };
                 if time - *started > 120.0 {
                     self.set_aside(target, "travel took longer than 120 s");
                     return self.choose_next(time, slam);
@@ -288,12 +304,12 @@ impl Explorer {
                 }
                 let goal = path[*next];
                 if *next + 1 == path.len() && (goal - here).norm() < 0.3 {
-                    self.mode = Mode::Follow { joined: here, travelled: 0.0, left_join: false };
+                    self.mode = join(here);
                     return self.follow(&scan);
                 }
                 if scan.front_clearance < self.config.stop_distance + 0.1 {
                     // Something the grid did not know is in the way: follow it from here.
-                    self.mode = Mode::Follow { joined: here, travelled: 0.0, left_join: false };
+                    self.mode = join(here);
                     return self.follow(&scan);
                 }
                 let to_goal = goal - here;
