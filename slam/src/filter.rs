@@ -178,6 +178,10 @@ pub struct SlamConfig {
     pub recovery_sigma: Option<[f64; 3]>,
     /// See [`SlamConfig::recovery_sigma`] (default 3).
     pub recovery_min_observations: usize,
+    /// JCBB runs only when at most this many observations have a candidate (default 40);
+    /// beyond that (a cluttered scan) nearest neighbour is used for the update, since each JCBB
+    /// node costs O(k²) in the k pairings so far.
+    pub jcbb_max_observations: usize,
     /// Node budget of one JCBB search (default 20 000); the best hypothesis found so far is
     /// used when it runs out.
     pub jcbb_node_budget: usize,
@@ -207,6 +211,7 @@ impl Default for SlamConfig {
             drop_min_samples: 3,
             recovery_sigma: Some([0.1, 0.1, 10f64.to_radians()]),
             recovery_min_observations: 3,
+            jcbb_max_observations: 40,
             jcbb_node_budget: 20_000,
             chain: ChainConfig::default(),
         }
@@ -655,7 +660,13 @@ impl Slam {
         report: &mut UpdateReport,
     ) -> (Vec<Vec<Candidate>>, Vec<Option<usize>>) {
         let candidates = self.gate_all(segments, report);
-        let choice = match self.config.association {
+        let with_candidates = candidates.iter().filter(|c| !c.is_empty()).count();
+        let association = if with_candidates > self.config.jcbb_max_observations {
+            Association::NearestNeighbour
+        } else {
+            self.config.association
+        };
+        let choice = match association {
             Association::NearestNeighbour => association::nearest_neighbour(&candidates),
             Association::Jcbb => {
                 let max_k = candidates.iter().filter(|c| !c.is_empty()).count();

@@ -313,3 +313,28 @@ fn recovers_from_an_unseen_turn_instead_of_doubling_the_walls() {
         }
     }
 }
+
+#[test]
+fn a_cluttered_scan_with_hundreds_of_segments_is_handled() {
+    // 300 short segments on a circle (1.2° apart, not merged), seen twice: all are matched the
+    // second time (past `jcbb_max_observations`, by nearest neighbour); an empty scan is fine.
+    for filter in FILTERS {
+        let segments: Vec<LineObservation> = (0..300)
+            .map(|k| {
+                let t = f64::from(k) * std::f64::consts::TAU / 300.0;
+                let (c, s) = (5.0 * t.cos(), 5.0 * t.sin());
+                let d = (-t.sin() * 0.04, t.cos() * 0.04);
+                seen((c - d.0, s - d.1), (c + d.0, s + d.1), Pose2::IDENTITY)
+            })
+            .collect();
+        let mut slam = Slam::new(SlamConfig { filter, min_new_line_length: 0.05, ..SlamConfig::default() });
+        slam.update(&extraction(segments.clone()));
+        assert_eq!(slam.lines().len(), 300, "{filter}");
+        slam.predict(&still());
+        let report = slam.update(&extraction(segments));
+        assert_eq!(report.num_matched(), 300, "{filter}");
+        slam.predict(&still());
+        assert!(slam.update(&Extraction::default()).observations.is_empty());
+        assert_eq!(slam.lines().len(), 300);
+    }
+}
