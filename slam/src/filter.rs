@@ -118,7 +118,7 @@ pub struct SlamConfig {
     /// more only when observations have several candidates.
     pub association: Association,
     /// Probability of the individual χ²(2) gate and of the joint χ²(2k) gate (default 0.99:
-    /// 9.21 for one observation).
+    /// 9.21 for one observation). Probabilities are clamped into (0, 1); NaN means the default.
     pub gate_probability: f64,
     /// Largest gap along the line between an observed segment and a map segment for them to be
     /// matched, metres (default 0.25), widened by twice the along-line σ of the observed
@@ -405,6 +405,15 @@ impl JointCovariance for CovarianceView<'_> {
     }
 }
 
+/// A configured probability clamped into (0, 1); `fallback` when it is NaN.
+fn probability(p: f64, fallback: f64) -> f64 {
+    if p.is_nan() {
+        fallback
+    } else {
+        p.clamp(1e-6, 1.0 - 1e-12)
+    }
+}
+
 fn observation_is_valid(obs: &LineObservation) -> bool {
     let c = obs.covariance;
     obs.line.alpha.is_finite()
@@ -425,7 +434,7 @@ impl Slam {
             FilterKind::Full => Box::new(full::FullEkf::new()),
             FilterKind::Simplified => Box::new(simplified::SimplifiedEkf::new()),
         };
-        let p = config.gate_probability.clamp(1e-6, 1.0 - 1e-12);
+        let p = probability(config.gate_probability, 0.99);
         Slam {
             config,
             estimator,
@@ -434,8 +443,8 @@ impl Slam {
             step: 0,
             corner_links: BTreeSet::new(),
             gates: (0..=2).map(|k| chi2_quantile(k, p)).collect(),
-            merge_gate: chi2_quantile(2, config.merge_probability.clamp(1e-6, 1.0 - 1e-12)),
-            new_line_gate: chi2_quantile(2, config.new_line_probability.clamp(1e-6, 1.0 - 1e-12)),
+            merge_gate: chi2_quantile(2, probability(config.merge_probability, 0.99)),
+            new_line_gate: chi2_quantile(2, probability(config.new_line_probability, 0.9999)),
         }
     }
 
@@ -525,7 +534,7 @@ impl Slam {
     fn gate(&mut self, k: usize) -> f64 {
         while self.gates.len() <= 2 * k {
             let dof = self.gates.len();
-            let p = self.config.gate_probability.clamp(1e-6, 1.0 - 1e-12);
+            let p = probability(self.config.gate_probability, 0.99);
             self.gates.push(chi2_quantile(dof, p));
         }
         self.gates[2 * k]
