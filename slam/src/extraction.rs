@@ -32,6 +32,32 @@
 //!    consecutive segments whose endpoints are close and whose lines intersect near both.
 //!
 //! Frames: everything in and out is in the robot frame. Units: metres, radians.
+//!
+//! ```
+//! use smartrob_slam::extraction::{ExtractionConfig, Extractor};
+//! use smartrob_slam::{LaserScan, Pose2, ScanSet};
+//!
+//! // One 181-beam scanner at the robot origin facing a wall 2 m ahead (x = 2).
+//! let bearings = (0..181).map(|i| (-90.0 + i as f64).to_radians());
+//! let ranges = bearings.map(|b: f64| (b.cos() > 0.3).then(|| 2.0 / b.cos())).collect();
+//! let scan = LaserScan {
+//!     timestamp: 0.0,
+//!     robot_from_sensor: Pose2::IDENTITY,
+//!     angle_min: -std::f64::consts::FRAC_PI_2,
+//!     angle_increment: 1f64.to_radians(),
+//!     range_min: 0.1,
+//!     range_max: 8.0,
+//!     sigma_range: 0.01,
+//!     sigma_bearing: 0.0,
+//!     ranges,
+//! };
+//! let mut extractor = Extractor::new(ExtractionConfig::default());
+//! let extraction = extractor.extract(&ScanSet { timestamp: 0.0, scans: vec![scan] });
+//! assert_eq!(extraction.segments.len(), 1);
+//! let wall = &extraction.segments[0];
+//! assert!(wall.line.alpha.abs() < 1e-9 && (wall.line.r - 2.0).abs() < 1e-9);
+//! assert!(wall.covariance[(1, 1)] > 0.0); // (α, r) covariance, rad² … m²
+//! ```
 
 mod fit;
 mod order;
@@ -128,7 +154,7 @@ pub struct Extractor {
     config: ExtractionConfig,
     geometry: SetGeometry,
     noise: Vec<ScanNoise>,
-    /// Points per scan in sweep order, before merging, with their pseudo-angle keys.
+    /// Points per scan in sweep order, before merging, with their merge keys (beam bearings).
     raw: Vec<ScanPoint>,
     keys: Vec<f64>,
     runs: Vec<(usize, usize)>,
