@@ -15,7 +15,7 @@ use smartrob_sim::{render_scan_svg, SimConfig, Simulator, World};
 use smartrob_slam::extraction::ExtractionConfig;
 use smartrob_slam::filter::{FilterKind, SlamConfig};
 use smartrob_slam::log::LogOptions;
-use smartrob_slam::Pose2;
+use smartrob_slam::{OdometryNoiseModel, Pose2};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -153,6 +153,18 @@ enum Command {
         /// Process only the first N scans.
         #[arg(long)]
         max_scans: Option<usize>,
+        /// One-sigma range error given to every reading, metres.
+        #[arg(long, default_value_t = LogOptions::default().sigma_range)]
+        sigma_range: f64,
+        /// Odometry: translational sigma per metre travelled (m/m).
+        #[arg(long, default_value_t = OdometryNoiseModel::default().sigma_per_metre)]
+        odom_sigma_per_metre: f64,
+        /// Odometry: rotational sigma per metre travelled (rad/m).
+        #[arg(long, default_value_t = OdometryNoiseModel::default().sigma_turn_per_metre)]
+        odom_sigma_turn_per_metre: f64,
+        /// Odometry: rotational sigma per radian turned (rad/rad).
+        #[arg(long, default_value_t = OdometryNoiseModel::default().sigma_per_radian)]
+        odom_sigma_per_radian: f64,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
@@ -368,7 +380,34 @@ fn try_main() -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Slam { log, filter, out, skip_malformed, max_scans, quiet } => {
+        Command::Slam {
+            log,
+            filter,
+            out,
+            skip_malformed,
+            max_scans,
+            sigma_range,
+            odom_sigma_per_metre,
+            odom_sigma_turn_per_metre,
+            odom_sigma_per_radian,
+            quiet,
+        } => {
+            for (flag, value) in [
+                ("--sigma-range", sigma_range),
+                ("--odom-sigma-per-metre", odom_sigma_per_metre),
+                ("--odom-sigma-turn-per-metre", odom_sigma_turn_per_metre),
+                ("--odom-sigma-per-radian", odom_sigma_per_radian),
+            ] {
+                if !(value.is_finite() && value > 0.0) {
+                    bail!("{flag} must be a positive number, got {value}");
+                }
+            }
+            let odometry_noise = OdometryNoiseModel {
+                sigma_per_metre: odom_sigma_per_metre,
+                sigma_turn_per_metre: odom_sigma_turn_per_metre,
+                sigma_per_radian: odom_sigma_per_radian,
+                ..OdometryNoiseModel::default()
+            };
             let filter = FilterKind::from(filter);
             let stem = log.file_name().map_or_else(
                 || "log".to_string(),
@@ -376,7 +415,7 @@ fn try_main() -> Result<ExitCode> {
             );
             let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{stem}-{filter}")));
             let config = LogRunConfig {
-                log: LogOptions { skip_malformed, ..LogOptions::default() },
+                log: LogOptions { skip_malformed, sigma_range, odometry_noise, ..LogOptions::default() },
                 extraction: ExtractionConfig::default(),
                 slam: SlamConfig { filter, ..SlamConfig::default() },
                 max_scans,
