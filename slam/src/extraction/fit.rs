@@ -264,33 +264,33 @@ pub(crate) fn line_covariance(points: &[ScanPoint], fit: &LineFit, bearing_noise
 fn line_covariance_with<const BEARING: bool>(points: &[ScanPoint], fit: &LineFit) -> [f64; 3] {
     let (c, s) = (fit.nx, fit.ny);
     let (tx, ty) = (-s, c);
-    let inv_spread = 1.0 / fit.spread;
-    let inv_w = 1.0 / fit.w_sum;
-    let (mut s_gg, mut s_gh, mut s_hh) = (0.0, 0.0, 0.0);
+    // With xᵤ = e·(n·u) + d·(t·u): σ_ρ²(Jᵢu)(Jᵢu)ᵀ has g = −(w/R)·xᵤ and h = (w/W)·(n·u); the
+    // factors 1/R and 1/W come out of the sums (likewise for u⊥ with x_v = d·(n·u) − e·(t·u)).
+    let (mut a1, mut a2, mut a3) = (0.0, 0.0, 0.0);
     for p in points {
-        let w = 1.0 / p.normal_variance_with::<BEARING>(fit.weight_nx, fit.weight_ny);
+        let inv = 1.0 / p.normal_variance_with::<BEARING>(fit.weight_nx, fit.weight_ny);
+        let w2 = inv * inv;
         let (qx, qy) = (p.x - fit.cx, p.y - fit.cy);
         let d = c * qx + s * qy;
         let e = tx * qx + ty * qy;
         // Beam direction u and its normal u⊥ in the (n, t) basis: n·u⊥ = −t·u, t·u⊥ = n·u.
         let nu = c * p.ux + s * p.uy;
         let tu = tx * p.ux + ty * p.uy;
-        let k = w * inv_spread;
-        let h = w * inv_w;
-        let g_u = -k * (e * nu + d * tu);
-        let h_u = h * nu;
-        let vg = p.var_radial * g_u;
-        s_gg += vg * g_u;
-        s_gh += vg * h_u;
-        s_hh += p.var_radial * h_u * h_u;
+        let x_u = e * nu + d * tu;
+        let a = p.var_radial * w2;
+        a1 += a * x_u * x_u;
+        a2 -= a * x_u * nu;
+        a3 += a * nu * nu;
         if BEARING {
-            let g_v = -k * (d * nu - e * tu);
-            let h_v = -h * tu;
-            s_gg += p.var_tangential * g_v * g_v;
-            s_gh += p.var_tangential * g_v * h_v;
-            s_hh += p.var_tangential * h_v * h_v;
+            let x_v = d * nu - e * tu;
+            let b = p.var_tangential * w2;
+            a1 += b * x_v * x_v;
+            a2 += b * x_v * tu;
+            a3 += b * tu * tu;
         }
     }
+    let (inv_r, inv_w) = (1.0 / fit.spread, 1.0 / fit.w_sum);
+    let (s_gg, s_gh, s_hh) = (a1 * inv_r * inv_r, a2 * inv_r * inv_w, a3 * inv_w * inv_w);
     let m_t = fit.centroid_abscissa();
     [s_gg, s_gh + m_t * s_gg, s_hh + 2.0 * m_t * s_gh + m_t * m_t * s_gg]
 }
