@@ -12,7 +12,6 @@ use smartrob_explore::output::{parse_covariances, parse_tum, MapFile};
 use smartrob_explore::run::{verdict, RunConfig};
 use smartrob_explore::{relations, run_exploration, EndReason};
 use smartrob_sim::{render_scan_svg, SimConfig, Simulator, World};
-use smartrob_slam::extraction::ExtractionConfig;
 use smartrob_slam::filter::{FilterKind, SlamConfig};
 use smartrob_slam::log::LogOptions;
 use smartrob_slam::{OdometryNoiseModel, Pose2};
@@ -154,16 +153,16 @@ enum Command {
         #[arg(long)]
         max_scans: Option<usize>,
         /// One-sigma range error given to every reading, metres.
-        #[arg(long, default_value_t = LogOptions::default().sigma_range)]
+        #[arg(long, default_value_t = LogRunConfig::default().log.sigma_range)]
         sigma_range: f64,
         /// Odometry: translational sigma per metre travelled (m/m).
-        #[arg(long, default_value_t = OdometryNoiseModel::default().sigma_per_metre)]
+        #[arg(long, default_value_t = LogRunConfig::default().log.odometry_noise.sigma_per_metre)]
         odom_sigma_per_metre: f64,
         /// Odometry: rotational sigma per metre travelled (rad/m).
-        #[arg(long, default_value_t = OdometryNoiseModel::default().sigma_turn_per_metre)]
+        #[arg(long, default_value_t = LogRunConfig::default().log.odometry_noise.sigma_turn_per_metre)]
         odom_sigma_turn_per_metre: f64,
         /// Odometry: rotational sigma per radian turned (rad/rad).
-        #[arg(long, default_value_t = OdometryNoiseModel::default().sigma_per_radian)]
+        #[arg(long, default_value_t = LogRunConfig::default().log.odometry_noise.sigma_per_radian)]
         odom_sigma_per_radian: f64,
         /// No progress bar.
         #[arg(long)]
@@ -406,7 +405,7 @@ fn try_main() -> Result<ExitCode> {
                 sigma_per_metre: odom_sigma_per_metre,
                 sigma_turn_per_metre: odom_sigma_turn_per_metre,
                 sigma_per_radian: odom_sigma_per_radian,
-                ..OdometryNoiseModel::default()
+                ..LogRunConfig::default().log.odometry_noise
             };
             let filter = FilterKind::from(filter);
             let stem = log.file_name().map_or_else(
@@ -414,11 +413,12 @@ fn try_main() -> Result<ExitCode> {
                 |n| n.to_string_lossy().split('.').next().unwrap_or("log").to_string(),
             );
             let out = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{stem}-{filter}")));
+            let defaults = LogRunConfig::default();
             let config = LogRunConfig {
-                log: LogOptions { skip_malformed, sigma_range, odometry_noise, ..LogOptions::default() },
-                extraction: ExtractionConfig::default(),
-                slam: SlamConfig { filter, ..SlamConfig::default() },
+                log: LogOptions { skip_malformed, sigma_range, odometry_noise, ..defaults.log },
+                slam: SlamConfig { filter, ..defaults.slam },
                 max_scans,
+                ..defaults
             };
             let bar = progress_bar(
                 quiet,

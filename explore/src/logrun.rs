@@ -26,6 +26,18 @@ pub struct LogRunConfig {
     pub max_scans: Option<usize>,
 }
 
+impl Default for LogRunConfig {
+    /// Settings suited to the real logs of `../shared/data` (Intel, ACES, Freiburg 079).
+    fn default() -> Self {
+        LogRunConfig {
+            log: LogOptions::default(),
+            extraction: ExtractionConfig::default(),
+            slam: SlamConfig::default(),
+            max_scans: None,
+        }
+    }
+}
+
 /// The result of a log run.
 #[derive(Debug, Clone)]
 pub struct LogRun {
