@@ -308,16 +308,13 @@ impl Extractor {
             let run_start = self.raw.len();
             // The previous valid reading of this scan: (x, y, range, beam).
             let mut previous: Option<(f64, f64, f64, usize)> = None;
-            let count = scan.ranges.len();
-            let forward = scan.angle_increment > 0.0;
-            for k in 0..count {
-                let beam = if forward { k } else { count - 1 - k };
-                let Some(range) = scan.ranges[beam] else { continue };
+            let (raw, keys) = (&mut self.raw, &mut self.keys);
+            let mut push = |beam: usize, reading: Option<f64>, (c, s): (f64, f64), key: f64| {
+                let Some(range) = reading else { return };
                 // NaN fails both comparisons; ±inf fails one of them.
                 if !(range >= range_min && range <= range_max && range.is_finite()) {
-                    continue;
+                    return;
                 }
-                let (c, s) = geometry.directions[beam];
                 let (x, y) = (ox + range * c, oy + range * s);
                 // Borges & Aldon (2004): break when ‖pₙ − pₙ₋₁‖ > ρₙ₋₁·sin Δφ / sin(λ − Δφ) + kσ.
                 let break_before = previous.is_none_or(|(px, py, prange, pbeam)| {
@@ -327,7 +324,7 @@ impl Extractor {
                     })
                 });
                 previous = Some((x, y, range, beam));
-                self.raw.push(ScanPoint {
+                raw.push(ScanPoint {
                     x,
                     y,
                     ux: c,
@@ -339,7 +336,18 @@ impl Extractor {
                     scan: index as u16,
                     break_before,
                 });
-                self.keys.push(geometry.keys[beam]);
+                keys.push(key);
+            };
+            // Zipped slices: no bounds checks per beam; reversed for a clockwise sweep.
+            let beams = scan.ranges.iter().zip(&geometry.directions).zip(&geometry.keys).enumerate();
+            if scan.angle_increment > 0.0 {
+                for (beam, ((&reading, &direction), &key)) in beams {
+                    push(beam, reading, direction, key);
+                }
+            } else {
+                for (beam, ((&reading, &direction), &key)) in beams.rev() {
+                    push(beam, reading, direction, key);
+                }
             }
             push_runs(&self.keys, run_start, self.raw.len(), &mut self.runs);
         }
@@ -365,14 +373,22 @@ impl Extractor {
         let n = self.order.len();
         self.breaks.clear();
         self.breaks.resize(n, true);
-        for i in 0..n {
-            if i == 0 && !cyclic {
-                continue;
+        let pair = |this: &Self, a: u32, b: u32| {
+            let (pa, pb) = (&this.raw[a as usize], &this.raw[b as usize]);
+            if b == a + 1 && pa.scan == pb.scan {
+                pb.break_before
+            } else {
+                this.is_break(pa, pb)
             }
-            let (a, b) = (self.order[if i == 0 { n - 1 } else { i - 1 }], self.order[i]);
-            let (pa, pb) = (&self.raw[a as usize], &self.raw[b as usize]);
-            self.breaks[i] = if b == a + 1 && pa.scan == pb.scan { pb.break_before } else { self.is_break(pa, pb) };
+        };
+        let mut breaks = std::mem::take(&mut self.breaks);
+        for (flag, window) in breaks[1..].iter_mut().zip(self.order.windows(2)) {
+            *flag = pair(self, window[0], window[1]);
         }
+        if cyclic {
+            breaks[0] = pair(self, self.order[n - 1], self.order[0]);
+        }
+        self.breaks = breaks;
     }
 
     /// Borges & Aldon (2004) adaptive breakpoint test between consecutive points `a` → `b`.
