@@ -373,26 +373,22 @@ impl Extractor {
         let n = self.order.len();
         self.breaks.clear();
         self.breaks.resize(n, true);
-        let pair = |this: &Self, a: u32, b: u32| {
-            let (pa, pb) = (&this.raw[a as usize], &this.raw[b as usize]);
-            if b == a + 1 && pa.scan == pb.scan {
-                pb.break_before
-            } else {
-                this.is_break(pa, pb)
-            }
-        };
         let mut breaks = std::mem::take(&mut self.breaks);
+        let raw = &self.raw;
         for (flag, window) in breaks[1..].iter_mut().zip(self.order.windows(2)) {
-            *flag = pair(self, window[0], window[1]);
+            let (a, b) = (window[0] as usize, window[1] as usize);
+            let (pa, pb) = (&raw[a], &raw[b]);
+            *flag = if b == a + 1 && pa.scan == pb.scan { pb.break_before } else { self.is_break(pa, pb) };
         }
         if cyclic {
-            breaks[0] = pair(self, self.order[n - 1], self.order[0]);
+            breaks[0] = self.is_break(&raw[self.order[n - 1] as usize], &raw[self.order[0] as usize]);
         }
         self.breaks = breaks;
     }
 
     /// Borges & Aldon (2004) adaptive breakpoint test between consecutive points `a` → `b`.
-    #[inline]
+    #[cold]
+    #[inline(never)]
     fn is_break(&self, a: &ScanPoint, b: &ScanPoint) -> bool {
         let (dx, dy) = (b.x - a.x, b.y - a.y);
         let dist2 = dx * dx + dy * dy;
