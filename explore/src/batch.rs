@@ -27,6 +27,8 @@ pub struct BatchRow {
     pub ate: f64,
     /// Mean NEES and whether it is inside its 95% band.
     pub nees: Option<(f64, bool)>,
+    /// Fraction of steps whose NEES is inside the per-step 95% bounds.
+    pub nees_inside: Option<f64>,
     /// Simulated seconds.
     pub sim_time: f64,
     /// Simulated seconds per wall-clock second.
@@ -47,6 +49,7 @@ impl BatchRow {
             ghosts: run.verdict.map.ghost_segments,
             ate: run.verdict.ate_rmse.unwrap_or(f64::NAN),
             nees: run.verdict.nees.map(|n| (n.mean, n.consistent)),
+            nees_inside: run.verdict.nees.map(|n| n.fraction_inside),
             sim_time: run.sim_time,
             realtime_factor: if run.wall_time > 0.0 { run.sim_time / run.wall_time } else { 0.0 },
         }
@@ -80,8 +83,8 @@ pub fn run_batch(
 #[must_use]
 pub fn markdown_table(rows: &[BatchRow]) -> String {
     let mut s = String::from(
-        "| world | filter | seed | ended | precision | recall | ghosts | ATE RMSE (m) | mean NEES | sim time (s) | × real time |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| world | filter | seed | ended | precision | recall | ghosts | ATE RMSE (m) | mean NEES | steps in NEES bounds | sim time (s) | × real time |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let nees = |n: Option<(f64, bool)>| match n {
         Some((m, true)) => format!("{m:.2}"),

@@ -392,7 +392,9 @@ impl Explorer {
         };
         // Keep the nearest point abeam (bearing ±90°) at the follow distance.
         let heading_error = wrap_angle(bearing - sign * FRAC_PI_2);
-        let distance_error = distance - c.follow_distance;
+        // Clamped, so that far from the wall the robot approaches it at a bounded angle instead of
+        // the two terms cancelling with the wall straight ahead.
+        let distance_error = (distance - c.follow_distance).clamp(-0.35, 0.35);
         let omega = (1.6 * heading_error + sign * 1.8 * distance_error).clamp(-c.max_turn_rate, c.max_turn_rate);
         let slow_front = ((scan.front_clearance - c.stop_distance) / 0.8).clamp(0.0, 1.0);
         let v = c.speed * heading_error.cos().max(0.0).powi(2) * slow_front.max(0.15);

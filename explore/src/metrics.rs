@@ -307,6 +307,10 @@ pub struct NeesSummary {
     pub samples: usize,
     /// True when `mean` lies inside the band.
     pub consistent: bool,
+    /// Fraction of poses whose own NEES lies inside the two-sided 95% bounds of χ²(3)
+    /// (0.216 to 9.35): about 0.95 for a consistent filter, and, unlike the band of the mean,
+    /// not narrowed by the temporal correlation of a run's errors.
+    pub fraction_inside: f64,
 }
 
 /// NEES of the pose estimate: `(estimate, covariance, truth)` per step, all in the map frame.
@@ -328,7 +332,16 @@ pub fn nees_summary(steps: &[(Pose2, Matrix3<f64>, Pose2)]) -> Option<NeesSummar
     let n = values.len();
     let mean = values.iter().sum::<f64>() / n as f64;
     let (lower, upper) = chi2_mean_band(3 * n, n as f64)?;
-    Some(NeesSummary { mean, lower, upper, samples: n, consistent: mean >= lower && mean <= upper })
+    let (step_lower, step_upper) = chi2_mean_band(3, 1.0)?;
+    let inside = values.iter().filter(|v| **v >= step_lower && **v <= step_upper).count();
+    Some(NeesSummary {
+        mean,
+        lower,
+        upper,
+        samples: n,
+        consistent: mean >= lower && mean <= upper,
+        fraction_inside: inside as f64 / n as f64,
+    })
 }
 
 /// Two-sided 95% band for the mean of `count` χ² values whose degrees of freedom add to `dof`.
@@ -431,5 +444,9 @@ mod tests {
         assert!((s.mean - 2.0).abs() < 1e-9, "nees {}", s.mean);
         assert!(s.lower < 3.0 && s.upper > 3.0);
         assert!(!s.consistent, "mean 2 over 100 samples is below the band [{}, {}]", s.lower, s.upper);
+        // Every step has NEES 2, inside the per-step bounds [0.216, 9.35].
+        assert!((s.fraction_inside - 1.0).abs() < 1e-12, "fraction inside {}", s.fraction_inside);
+        let far: Vec<_> = steps.iter().map(|(e, _, t)| (Pose2::new(e.x + 1.0, e.y, 0.0), cov, *t)).collect();
+        assert!(nees_summary(&far).unwrap().fraction_inside < 1e-12);
     }
 }
