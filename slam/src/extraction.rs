@@ -358,7 +358,10 @@ impl Extractor {
     fn gather_points(&mut self, start: usize) {
         self.points.clear();
         let (head, tail) = self.order.split_at(start);
-        self.points.extend(tail.iter().chain(head).map(|&i| self.raw[i as usize]));
+        let raw = &self.raw;
+        for part in [tail, head] {
+            self.points.extend(part.iter().map(|&i| raw[i as usize]));
+        }
     }
 
     /// The fit of points `[lo, hi)` used while deciding splits, merges and trims.
