@@ -1,3 +1,4 @@
 //! End-to-end tests of smartrob, in one test binary (one link step on small machines).
 
 mod cli;
+mod exploration;
