@@ -27,6 +27,11 @@ pub struct MapFigure {
     pub odometry_path: Vec<Point2<f64>>,
     /// Scan points (drawn small).
     pub points: Vec<Point2<f64>>,
+    /// The last scan's points on segments matched to map lines (drawn green), in the figure's
+    /// frame at the estimated pose.
+    pub matched_points: Vec<Point2<f64>>,
+    /// The last scan's points not on a matched segment (drawn red).
+    pub unmatched_points: Vec<Point2<f64>>,
     /// Final pose and its xy covariance.
     pub final_pose: Option<(Pose2, Matrix2<f64>)>,
     /// Lines of text under the title (metrics).
@@ -82,7 +87,7 @@ impl MapFigure {
         let span = (max.x - min.x).max(1e-3);
         let header = 24.0 + 16.0 * self.notes.len() as f64;
         let frame = Frame { min, max, scale: width / span, margin: 10.0, header };
-        let height = header + 2.0 * frame.margin + (max.y - min.y) * frame.scale + 30.0;
+        let height = header + 2.0 * frame.margin + (max.y - min.y) * frame.scale + 46.0;
         let total_width = width + 2.0 * frame.margin;
         let mut s = String::new();
         let _ = writeln!(
@@ -142,6 +147,18 @@ impl MapFigure {
                 r##"<circle cx="{x:.1}" cy="{y:.1}" r="4" fill="none" stroke="#ff8000" stroke-width="2"/><line x1="{x:.1}" y1="{y:.1}" x2="{x2:.1}" y2="{y2:.1}" stroke="#ff8000" stroke-width="2"/>"##
             );
         }
+        // The last scan: matched and unmatched points.
+        for (points, colour) in [(&self.matched_points, "#10a010"), (&self.unmatched_points, "#e02020")] {
+            if points.is_empty() {
+                continue;
+            }
+            let _ = write!(s, r#"<g fill="{colour}">"#);
+            for p in points {
+                let (x, y) = frame.px(*p);
+                let _ = write!(s, r#"<circle cx="{x:.1}" cy="{y:.1}" r="1.8"/>"#);
+            }
+            let _ = writeln!(s, "</g>");
+        }
         // Final pose, footprint and 3σ ellipse.
         if let Some((pose, cov)) = &self.final_pose {
             let corners = [(0.175, 0.3), (0.175, -0.3), (-0.175, -0.3), (-0.175, 0.3)];
@@ -177,17 +194,25 @@ impl MapFigure {
             ("#20a040", "estimated path, 3σ ellipse"),
             ("#000000", "true path"),
             ("#e0a030", "odometry"),
+            ("#10a010", "last scan: matched"),
+            ("#e02020", "unmatched"),
         ];
         let mut lx = frame.margin + frame.scale + 50.0;
+        let mut row_y = height - 37.0;
         for (colour, label) in legend {
+            let item_width = 26.0 + 7.5 * label.chars().count() as f64;
+            if lx + item_width > total_width {
+                lx = frame.margin + frame.scale + 50.0;
+                row_y += 16.0;
+            }
             let _ = write!(
                 s,
                 r#"<rect x="{lx:.0}" y="{:.0}" width="10" height="10" fill="{colour}"/><text x="{:.0}" y="{:.0}">{label}</text>"#,
-                height - 21.0,
+                row_y - 9.0,
                 lx + 13.0,
-                height - 12.0
+                row_y
             );
-            lx += 24.0 + 7.0 * label.len() as f64;
+            lx += item_width;
         }
         s.push_str("\n</svg>\n");
         s

@@ -118,6 +118,9 @@ pub struct RunResult {
     pub final_pose: (Pose2, Matrix3<f64>),
     /// Explorer counters.
     pub explorer: ExplorerStats,
+    /// The last scan's points in the robot frame, each with whether its segment matched a map
+    /// line in the last update.
+    pub last_scan: Vec<(Point2<f64>, bool)>,
     /// Ground-truth verdict.
     pub verdict: Verdict,
 }
@@ -191,11 +194,13 @@ pub fn run_exploration(
     let mut distance = 0.0;
     let mut previous_true = map_to_world;
     let mut frame = sim.initial_frame();
+    let mut extraction = smartrob_slam::Extraction::default();
+    let mut report;
     let ended = loop {
         slam.predict(&frame.odometry);
         dead_reckoning = dead_reckoning.compose(frame.odometry.delta);
-        let extraction = extractor.extract(&frame.scans);
-        slam.update(&extraction);
+        extractor.extract_into(&frame.scans, &mut extraction);
+        report = slam.update(&extraction);
         let t = frame.timestamp;
         let pose_true = sim.true_pose();
         distance += (pose_true.x - previous_true.x).hypot(pose_true.y - previous_true.y);
@@ -225,6 +230,23 @@ pub fn run_exploration(
         writer.finish().map_err(|source| RunError::Record { path, source })?;
     }
     let wall_time = clock.elapsed().as_secs_f64();
+    let matched: Vec<bool> = {
+        let mut m = vec![false; extraction.segments.len()];
+        for o in &report.observations {
+            if o.matched.is_some() {
+                if let Some(flag) = m.get_mut(o.index) {
+                    *flag = true;
+                }
+            }
+        }
+        m
+    };
+    let last_scan = extraction
+        .points
+        .iter()
+        .zip(&extraction.point_segment)
+        .map(|(p, seg)| (*p, seg.is_some_and(|i| matched.get(i).copied().unwrap_or(false))))
+        .collect();
     let lines = slam.lines();
     let chains = slam.chains();
     let verdict = verdict(world, map_to_world, &map_segments(&lines), &trajectory, &covariances, &truth);
@@ -246,6 +268,7 @@ pub fn run_exploration(
         chains,
         final_pose: (slam.pose(), slam.pose_covariance()),
         explorer: explorer.stats().clone(),
+        last_scan,
         verdict,
     })
 }
@@ -295,6 +318,7 @@ impl RunResult {
         let ghosts: Vec<bool> = self.verdict.map.lines.iter().map(|l| l.ghost).collect();
         let (pose, cov) = self.final_pose;
         let rot = self.map_to_world.rotation();
+        let world_from_robot = self.map_to_world.compose(pose);
         let cov_xy = rot * cov.fixed_view::<2, 2>(0, 0).into_owned() * rot.transpose();
         let m = &self.verdict.map;
         MapFigure {
@@ -317,7 +341,19 @@ impl RunResult {
             true_path: path(&self.ground_truth),
             odometry_path: path(&self.odometry),
             points: Vec::new(),
-            final_pose: Some((self.map_to_world.compose(pose), cov_xy)),
+            matched_points: self
+                .last_scan
+                .iter()
+                .filter(|(_, m)| *m)
+                .map(|(p, _)| world_from_robot.transform_point(*p))
+                .collect(),
+            unmatched_points: self
+                .last_scan
+                .iter()
+                .filter(|(_, m)| !*m)
+                .map(|(p, _)| world_from_robot.transform_point(*p))
+                .collect(),
+            final_pose: Some((world_from_robot, cov_xy)),
             notes: vec![
                 format!(
                     "precision {:.3}  recall {:.3}  ghosts {}  ATE RMSE {}  NEES {}",
