@@ -321,20 +321,7 @@ fn try_main() -> Result<ExitCode> {
                 }))?
             );
             for e in &v.map.edges {
-                println!(
-                    "edge {:>2} ({:.2},{:.2})–({:.2},{:.2}) {:.2} m: covered {:>5.1}%{}",
-                    e.edge,
-                    e.endpoints[0][0],
-                    e.endpoints[0][1],
-                    e.endpoints[1][0],
-                    e.endpoints[1][1],
-                    e.length,
-                    100.0 * e.covered,
-                    match (e.alpha_error_deg, e.r_error) {
-                        (Some(a), Some(r)) => format!(", line error {a:.2}° / {r:.3} m"),
-                        _ => String::new(),
-                    }
-                );
+                println!("{e}");
             }
             Ok(ExitCode::SUCCESS)
         }

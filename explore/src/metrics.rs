@@ -53,6 +53,30 @@ pub struct EdgeReport {
     pub r_error: Option<f64>,
 }
 
+impl std::fmt::Display for EdgeReport {
+    /// One line: the edge, its length, how much of it the map covers and the line error of the
+    /// map line on it, against the tolerances of the metrics.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let [a, b] = self.endpoints;
+        write!(
+            f,
+            "edge {:>2} ({:.2},{:.2})–({:.2},{:.2}) {:.2} m: covered {:5.1}%, line error ",
+            self.edge,
+            a[0],
+            a[1],
+            b[0],
+            b[1],
+            self.length,
+            100.0 * self.covered
+        )?;
+        match (self.alpha_error_deg, self.r_error) {
+            (Some(alpha), Some(r)) => write!(f, "{alpha:.2}° / {r:.3} m")?,
+            _ => f.write_str("none")?,
+        }
+        write!(f, " (tolerance {:.0}° / {:.2} m)", MATCH_ANGLE.to_degrees(), MATCH_DISTANCE)
+    }
+}
+
 /// Per-map-line verdict.
 #[derive(Debug, Clone, Serialize)]
 pub struct LineReport {
