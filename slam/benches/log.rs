@@ -38,6 +38,16 @@ fn read_parse(path: &Path) -> usize {
 /// Read → extract → predict/update over the first `limit` scans (all when `None`); returns
 /// the number of scans and the final number of map lines.
 fn pipeline(path: &Path, filter: FilterKind, limit: Option<usize>) -> (usize, usize) {
+    pipeline_with_progress(path, filter, limit, &mut |_, _| {})
+}
+
+/// As [`pipeline`], calling `progress(scans, lines)` after every scan.
+fn pipeline_with_progress(
+    path: &Path,
+    filter: FilterKind,
+    limit: Option<usize>,
+    progress: &mut dyn FnMut(usize, usize),
+) -> (usize, usize) {
     let reader = open_log(path, LogOptions::default()).expect("open the Intel log");
     let mut extractor = Extractor::default();
     let mut slam = Slam::new(SlamConfig { filter, ..SlamConfig::default() });
@@ -48,6 +58,7 @@ fn pipeline(path: &Path, filter: FilterKind, limit: Option<usize>) -> (usize, us
         let extraction = extractor.extract(&record.frame.scans);
         black_box(slam.update(&extraction));
         scans += 1;
+        progress(scans, slam.num_lines());
     }
     (scans, slam.num_lines())
 }
@@ -76,9 +87,19 @@ fn main() {
     c.final_summary();
 
     if benchmark_mode {
-        for filter in [FilterKind::Full, FilterKind::Simplified] {
+        // The simplified filter first: the full one slows down as the map grows (O(n²) per update).
+        for filter in [FilterKind::Simplified, FilterKind::Full] {
             let clock = Instant::now();
-            let (n, lines) = pipeline(&path, filter, None);
+            let mut report = |n: usize, lines: usize| {
+                if n % 1000 == 0 {
+                    let seconds = clock.elapsed().as_secs_f64();
+                    println!(
+                        "  {filter:?}: {n} scans in {seconds:.1} s ({:.0} scans/s so far), {lines} lines",
+                        n as f64 / seconds
+                    );
+                }
+            };
+            let (n, lines) = pipeline_with_progress(&path, filter, None, &mut report);
             let seconds = clock.elapsed().as_secs_f64();
             println!(
                 "whole Intel log, read + extract + {filter:?} EKF: {n} scans in {seconds:.2} s = {:.0} scans/s \
