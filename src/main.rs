@@ -8,7 +8,8 @@ use clap::{Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use smartrob_explore::batch::{markdown_table, run_batch};
 use smartrob_explore::logrun::{run_log, LogRunConfig};
-use smartrob_explore::output::{parse_covariances, parse_tum, MapFile};
+use smartrob_explore::output::{parse_covariances, MapFile};
+use smartrob_explore::relations::read_tum;
 use smartrob_explore::run::{verdict, RunConfig};
 use smartrob_explore::{relations, run_exploration, EndReason};
 use smartrob_sim::{render_scan_svg, SimConfig, Simulator, World};
@@ -303,8 +304,8 @@ fn try_main() -> Result<ExitCode> {
                     ],
                 })
                 .collect();
-            let trajectory = parse_tum(&run_dir.join("trajectory.tum"))?;
-            let truth = parse_tum(&run_dir.join("ground_truth.tum"))?;
+            let trajectory = read_tum(run_dir.join("trajectory.tum"))?;
+            let truth = read_tum(run_dir.join("ground_truth.tum"))?;
             let cov_path = run_dir.join("covariance.txt");
             let covariances = if cov_path.exists() { parse_covariances(&cov_path)? } else { Vec::new() };
             let v = verdict(&world, Pose2::new(m2w[0], m2w[1], m2w[2]), &segments, &trajectory, &covariances, &truth);
@@ -442,7 +443,7 @@ fn try_main() -> Result<ExitCode> {
             } else {
                 run_dir.clone()
             };
-            let trajectory = parse_tum(&tum)?;
+            let trajectory = read_tum(&tum)?;
             let rels = relations::read_relations(&relations_file)?;
             let report = relations::relation_errors(&trajectory, &rels);
             println!("{}: {report}", tum.display());

@@ -1,7 +1,8 @@
 //! Run outputs of DESIGN.md: `map.json`, the TUM trajectories, `summary.json`, and their readers
 //! for `smartrob eval`. Every file is written atomically (temporary name, then rename), so an
 //! interrupted run never leaves a half-written file that looks complete. Entry points:
-//! [`write_atomic`], [`MapFile`], [`tum_string`], [`parse_tum`].
+//! [`write_atomic`], [`MapFile`], [`tum_string`] (read back with
+//! [`crate::relations::read_tum`]), [`covariance_string`].
 
 use nalgebra::{Matrix2, Matrix3, Point2};
 use serde::{Deserialize, Serialize};
@@ -205,34 +206,6 @@ pub fn tum_string(poses: &[(f64, Pose2)]) -> String {
     s
 }
 
-/// Reads a TUM trajectory (comments with `#` allowed). The heading is the yaw of the quaternion.
-///
-/// # Errors
-/// I/O errors, or a line without 8 numbers, naming the file and line.
-pub fn parse_tum(path: &Path) -> Result<Vec<(f64, Pose2)>, OutputError> {
-    let text = std::fs::read_to_string(path).map_err(|source| OutputError::Io { path: path.to_path_buf(), source })?;
-    let mut poses = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        let line = line.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
-        let values: Result<Vec<f64>, _> = line.split_whitespace().map(str::parse::<f64>).collect();
-        let malformed = |what: String| OutputError::Malformed { path: path.to_path_buf(), line: i + 1, what };
-        let v = values.map_err(|e| malformed(format!("not a number: {e}")))?;
-        if v.len() != 8 {
-            return Err(malformed(format!("expected 8 numbers (t x y z qx qy qz qw), found {}", v.len())));
-        }
-        if v.iter().any(|x| !x.is_finite()) {
-            return Err(malformed("non-finite value".to_string()));
-        }
-        let (qx, qy, qz, qw) = (v[4], v[5], v[6], v[7]);
-        let yaw = (2.0 * (qw * qz + qx * qy)).atan2(1.0 - 2.0 * (qy * qy + qz * qz));
-        poses.push((v[0], Pose2::new(v[1], v[2], yaw)));
-    }
-    Ok(poses)
-}
-
 /// Pose covariances, one line each: `t` then the six upper-triangle entries
 /// `xx xy xphi yy yphi phiphi`. Written beside the trajectory so that NEES can be recomputed.
 #[must_use]
@@ -283,6 +256,8 @@ pub fn parse_covariances(path: &Path) -> Result<Vec<(f64, Matrix3<f64>)>, Output
 mod tests {
     use super::*;
 
+    use crate::relations::read_tum as parse_tum;
+
     #[test]
     fn tum_round_trip_is_exact() {
         let dir = std::env::temp_dir().join(format!("smartrob-tum-{}", std::process::id()));
@@ -300,10 +275,10 @@ mod tests {
         }
         std::fs::write(&path, "0 1 2 0 0 0 0\n").unwrap();
         let err = parse_tum(&path).unwrap_err().to_string();
-        assert!(err.contains(":1:") && err.contains("expected 8"), "{err}");
+        assert!(err.contains("t.tum:1"), "{err}");
         std::fs::write(&path, "# c\n0 1 x 0 0 0 0 1\n").unwrap();
         let err = parse_tum(&path).unwrap_err().to_string();
-        assert!(err.contains(":2:") && err.contains("not a number"), "{err}");
+        assert!(err.contains("t.tum:2"), "{err}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
