@@ -2,11 +2,34 @@
 //! explorer gathers new information (the SmartROB-2 paper, figure 2). Entry points:
 //! [`build_chains`], [`Chain`], [`OpenEnd`], [`ChainConfig`].
 //!
-//! Two map lines are joined at one end each when their lines intersect (at an angle of at least
-//! [`ChainConfig::min_corner_angle`]) near an endpoint of both segments: within
-//! [`ChainConfig::link_tolerance`] when an extracted corner linked them, within the tighter
-//! [`ChainConfig::corner_tolerance`] on geometry alone. A chain is a connected set of joined lines;
-//! it is closed when no end is left open (every line then lies on a cycle around a contour).
+//! An end of a map segment is joined when one of these holds:
+//! - **Corner**: its line and another's intersect (at an angle of at least
+//!   [`ChainConfig::min_corner_angle`]) near an endpoint of both segments: within
+//!   [`ChainConfig::link_tolerance`] when an extracted corner linked them, within the tighter
+//!   [`ChainConfig::corner_tolerance`] on geometry alone. Both ends are joined.
+//! - **T-junction**: the intersection lies within [`ChainConfig::corner_tolerance`] of the end
+//!   and inside the other segment (between its ends), at the same least angle: a wall that ends
+//!   against the side of another (the faces of a dividing wall meeting the outer wall). Only
+//!   this end is joined; the other segment's ends are not affected.
+//! - **Thin-wall end**: another segment runs parallel (within [`ChainConfig::max_parallel_angle`])
+//!   on the same side of its end, at most [`ChainConfig::max_wall_thickness`] (and at least
+//!   [`ChainConfig::min_wall_thickness`]) away, and its end lies beside this one (within
+//!   [`ChainConfig::corner_tolerance`] along the line): the two faces of a wall too thin for the
+//!   end face (a door jamb) to be extracted as a segment of its own. Both ends are joined. The gap
+//!   between them is narrower than the extractor's shortest segment and than any robot: there is
+//!   nothing to explore there.
+//!
+//! A chain is a connected set of joined lines; it is closed when no end is left open (every line
+//! then lies on a cycle around a contour, or ends against one).
+//!
+//! **Curved obstacles are not contours of line features.** A pillar is seen as a ring of short
+//! chords whose split points move with the viewpoint, so parts of the ring stay open however
+//! often it is seen. A connected set in which every segment is shorter than
+//! [`ChainConfig::min_contour_segment`] (0.45 m: the longest chord of a circle of radius 0.5 m
+//! within the extractor's 5 cm split distance) is therefore no chain: it is left out, with its
+//! open ends. Short segments joined to a longer one (a jamb, a step, the side of a box) stay in
+//! its chain; what is left out is an obstacle narrower than the robot, whose segments the map
+//! keeps all the same.
 
 use crate::geometry::Line;
 use crate::map::{LineId, MapLine, SegmentExtent};
@@ -26,6 +49,18 @@ pub struct ChainConfig {
     /// Lines with fewer observations are left out of chains (default 2: a line seen once is
     /// not yet a contour).
     pub min_observations: u32,
+    /// Largest angle between the two faces of a thin wall, radians (default 5°).
+    pub max_parallel_angle: f64,
+    /// Largest distance between the two faces of a thin wall whose ends are joined, metres
+    /// (default 0.25: the extractor's shortest segment; the end face of a thicker wall is long
+    /// enough to be extracted, and joins the faces at two corners).
+    pub max_wall_thickness: f64,
+    /// Smallest distance between the two faces of a thin wall, metres (default 0.05: closer
+    /// parallel segments are two estimates of one wall, not two faces).
+    pub min_wall_thickness: f64,
+    /// A connected set of segments that are all shorter than this is not a contour of line
+    /// features (a pillar) and is left out of the chains, metres (default 0.45; 0 keeps all).
+    pub min_contour_segment: f64,
 }
 
 impl Default for ChainConfig {
@@ -35,6 +70,10 @@ impl Default for ChainConfig {
             link_tolerance: 0.6,
             min_corner_angle: 20f64.to_radians(),
             min_observations: 2,
+            max_parallel_angle: 5f64.to_radians(),
+            max_wall_thickness: 0.25,
+            min_wall_thickness: 0.05,
+            min_contour_segment: 0.45,
         }
     }
 }
@@ -76,9 +115,11 @@ pub fn build_chains(lines: &[MapLine], links: &[(LineId, LineId)], config: &Chai
     kept.sort_by_key(|l| l.id);
     let linked: BTreeSet<(LineId, LineId)> = links.iter().map(|&(a, b)| if a <= b { (a, b) } else { (b, a) }).collect();
     let n = kept.len();
+    // End-to-end joins (corners, thin-wall ends) and ends joined to the side of another segment.
     let mut joins: Vec<(End, End)> = Vec::new();
+    let mut tees: Vec<(End, usize)> = Vec::new();
     let sin_min = config.min_corner_angle.sin();
-    let reach = config.link_tolerance.max(config.corner_tolerance);
+    let reach = config.link_tolerance.max(config.corner_tolerance).max(config.max_wall_thickness);
     for a in 0..n {
         for b in (a + 1)..n {
             let (la, lb) = (kept[a], kept[b]);
@@ -87,8 +128,15 @@ pub fn build_chains(lines: &[MapLine], links: &[(LineId, LineId)], config: &Chai
             }
             let tolerance =
                 if linked.contains(&(la.id, lb.id)) { config.link_tolerance } else { config.corner_tolerance };
-            if let Some((ea, eb)) = corner_between(la, lb, tolerance, sin_min) {
-                joins.push(((a, ea), (b, eb)));
+            match junction(la, lb, tolerance, config.corner_tolerance, sin_min) {
+                Some(Junction::Corner(ea, eb)) => joins.push(((a, ea), (b, eb))),
+                Some(Junction::Tee { end, of_first: true }) => tees.push(((a, end), b)),
+                Some(Junction::Tee { end, of_first: false }) => tees.push(((b, end), a)),
+                None => {
+                    if let Some((ea, eb)) = thin_wall_end(la, lb, config) {
+                        joins.push(((a, ea), (b, eb)));
+                    }
+                }
             }
         }
     }
@@ -102,7 +150,8 @@ pub fn build_chains(lines: &[MapLine], links: &[(LineId, LineId)], config: &Chai
         }
         i
     }
-    for &((a, _), (b, _)) in &joins {
+    let pairs = joins.iter().map(|&((a, _), (b, _))| (a, b)).chain(tees.iter().map(|&((a, _), b)| (a, b)));
+    for (a, b) in pairs.collect::<Vec<_>>() {
         let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
         if ra != rb {
             parent[ra.max(rb)] = ra.min(rb);
@@ -113,6 +162,10 @@ pub fn build_chains(lines: &[MapLine], links: &[(LineId, LineId)], config: &Chai
         neighbours[a][ea].push((b, eb));
         neighbours[b][eb].push((a, ea));
     }
+    let mut against_side = vec![[false; 2]; n];
+    for &((a, ea), _) in &tees {
+        against_side[a][ea] = true;
+    }
     let mut chains = Vec::new();
     let mut done = vec![false; n];
     for start in 0..n {
@@ -122,10 +175,13 @@ pub fn build_chains(lines: &[MapLine], links: &[(LineId, LineId)], config: &Chai
         }
         done[root] = true;
         let members: Vec<usize> = (0..n).filter(|&i| find(&mut parent, i) == root).collect();
+        if members.iter().all(|&i| kept[i].length() < config.min_contour_segment) {
+            continue;
+        }
         let mut open_ends = Vec::new();
         for &i in &members {
             for (end, joined) in neighbours[i].iter().enumerate() {
-                if joined.is_empty() {
+                if joined.is_empty() && !against_side[i][end] {
                     let line = kept[i];
                     let (point, other) = (line.segment[end], line.segment[1 - end]);
                     let outward =
@@ -167,9 +223,19 @@ fn bbox(l: &MapLine) -> (Point2<f64>, Point2<f64>) {
     (Point2::new(p.x.min(q.x), p.y.min(q.y)), Point2::new(p.x.max(q.x), p.y.max(q.y)))
 }
 
-/// The ends of `a` and `b` that meet at their lines' intersection, if the intersection lies
-/// within `tolerance` (along each line) of one end of each segment.
-fn corner_between(a: &MapLine, b: &MapLine, tolerance: f64, sin_min_angle: f64) -> Option<(usize, usize)> {
+/// How two segments meet.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Junction {
+    /// End `.0` of the first and end `.1` of the second meet at their lines' intersection.
+    Corner(usize, usize),
+    /// One end of one segment (the first when `of_first`) meets the side of the other.
+    Tee { end: usize, of_first: bool },
+}
+
+/// How `a` and `b` meet, if they do: a corner when their lines' intersection lies within
+/// `tolerance` (along each line) of one end of each segment; else a T-junction when it lies within
+/// `tee_tolerance` of an end of one and inside the other.
+fn junction(a: &MapLine, b: &MapLine, tolerance: f64, tee_tolerance: f64, sin_min_angle: f64) -> Option<Junction> {
     let (na, nb) = (a.line.normal(), b.line.normal());
     let det = na.x * nb.y - na.y * nb.x; // sin of the angle between the lines
     if det.abs() < sin_min_angle {
@@ -178,9 +244,53 @@ fn corner_between(a: &MapLine, b: &MapLine, tolerance: f64, sin_min_angle: f64) 
     let x = (a.line.r * nb.y - b.line.r * na.y) / det;
     let y = (na.x * b.line.r - nb.x * a.line.r) / det;
     let corner = Point2::new(x, y);
-    let ea = nearest_end(a, corner, tolerance)?;
-    let eb = nearest_end(b, corner, tolerance)?;
-    Some((ea, eb))
+    let (ea, eb) = (nearest_end(a, corner, tolerance), nearest_end(b, corner, tolerance));
+    match (ea, eb) {
+        (Some(ea), Some(eb)) => Some(Junction::Corner(ea, eb)),
+        (Some(_), None) if inside(b, corner) => {
+            nearest_end(a, corner, tee_tolerance).map(|end| Junction::Tee { end, of_first: true })
+        }
+        (None, Some(_)) if inside(a, corner) => {
+            nearest_end(b, corner, tee_tolerance).map(|end| Junction::Tee { end, of_first: false })
+        }
+        _ => None,
+    }
+}
+
+/// The point (on the line) lies between the segment's ends.
+fn inside(l: &MapLine, point: Point2<f64>) -> bool {
+    let extent = SegmentExtent::of_points(l.line, l.segment[0], l.segment[1]);
+    let s = l.line.abscissa(point);
+    extent.start <= s && s <= extent.end
+}
+
+/// The ends of `a` and `b` that are the two faces' ends of one thin wall (see the module
+/// documentation).
+fn thin_wall_end(a: &MapLine, b: &MapLine, config: &ChainConfig) -> Option<(usize, usize)> {
+    let (da, db) = (a.line.direction(), b.line.direction());
+    let cos = da.dot(&db);
+    if cos.abs() < config.max_parallel_angle.cos() {
+        return None;
+    }
+    let mut best: Option<(f64, (usize, usize))> = None;
+    for ea in 0..2 {
+        for eb in 0..2 {
+            let (pa, pb) = (a.segment[ea], b.segment[eb]);
+            // Each face runs away from its end in the same direction.
+            let (ua, ub) = (a.segment[1 - ea] - pa, b.segment[1 - eb] - pb);
+            if ua.dot(&ub) <= 0.0 {
+                continue;
+            }
+            let offset = pb - pa;
+            let along = offset.dot(&da).abs();
+            let across = [a.line.signed_distance(pb).abs(), b.line.signed_distance(pa).abs()];
+            let thick = across.iter().all(|&d| d >= config.min_wall_thickness && d <= config.max_wall_thickness);
+            if thick && along <= config.corner_tolerance && best.is_none_or(|(d, _)| offset.norm() < d) {
+                best = Some((offset.norm(), (ea, eb)));
+            }
+        }
+    }
+    best.map(|(_, ends)| ends)
 }
 
 /// The end of the segment within `tolerance` of `corner` along the line (on either side).
@@ -300,5 +410,107 @@ mod tests {
         assert!(chains.iter().all(|c| c.open_ends.len() == 2 && !c.closed));
         lines[2].observations = 1;
         assert_eq!(build_chains(&lines, &[], &ChainConfig::default()).len(), 2);
+    }
+
+    /// Two rooms (like `worlds/two_rooms.toml`): the outer rectangle, and a 0.2 m thick dividing
+    /// wall with a door whose faces meet the long outer walls in their interior (T-junctions)
+    /// and whose jambs are too short to be extracted (thin-wall ends).
+    fn two_rooms() -> Vec<MapLine> {
+        vec![
+            segment(0, (0.0, 0.0), (12.2, 0.0)),
+            segment(1, (12.2, 0.0), (12.2, 6.0)),
+            segment(2, (12.2, 6.0), (0.0, 6.0)),
+            segment(3, (0.0, 6.0), (0.0, 0.0)),
+            // Faces of the lower part, ending 2 cm past the outer wall and at the jamb.
+            segment(4, (6.0, -0.02), (6.0, 2.21)),
+            segment(5, (6.2, 0.01), (6.2, 2.22)),
+            // Faces of the upper part.
+            segment(6, (6.0, 3.79), (6.0, 6.02)),
+            segment(7, (6.2, 3.8), (6.2, 5.98)),
+        ]
+    }
+
+    #[test]
+    fn dividing_wall_with_door_joins_the_outer_walls_at_t_junctions_and_its_faces_at_the_jambs() {
+        let chains = build_chains(&two_rooms(), &[], &ChainConfig::default());
+        assert_eq!(chains.len(), 1, "{chains:#?}");
+        assert!(chains[0].closed, "{chains:#?}");
+        assert_eq!(chains[0].lines.len(), 8);
+        // The outer walls' own corners are unaffected: without the dividing wall they still close.
+        let outer: Vec<MapLine> = two_rooms().into_iter().take(4).collect();
+        assert!(build_chains(&outer, &[], &ChainConfig::default())[0].closed);
+    }
+
+    #[test]
+    fn t_junction_needs_the_end_near_the_side_and_inside_the_segment() {
+        // A face ending 0.2 m short of the wall joins it; 0.5 m short it stays open.
+        let config = ChainConfig::default();
+        for (gap, joined) in [(0.2, true), (0.5, false)] {
+            let lines = vec![segment(0, (0.0, 0.0), (4.0, 0.0)), segment(1, (2.0, gap), (2.0, 2.0))];
+            let chains = build_chains(&lines, &[], &config);
+            let open: usize = chains.iter().map(|c| c.open_ends.len()).sum();
+            assert_eq!(open, if joined { 3 } else { 4 }, "gap {gap} m: {chains:#?}");
+            assert_eq!(chains.len(), if joined { 1 } else { 2 }, "gap {gap} m");
+            if joined {
+                // The wall keeps both of its ends open; the face only its far one.
+                let face_ends: Vec<_> = chains[0].open_ends.iter().filter(|e| e.line == LineId(1)).collect();
+                assert_eq!(face_ends.len(), 1);
+                assert!(face_ends[0].point.y > 1.9);
+            }
+        }
+        // The intersection beyond the other segment's end (and far from it) is no junction.
+        let lines = vec![segment(0, (0.0, 0.0), (1.0, 0.0)), segment(1, (2.0, 0.1), (2.0, 2.0))];
+        assert_eq!(build_chains(&lines, &[], &config).len(), 2);
+    }
+
+    #[test]
+    fn thin_wall_ends_need_parallel_faces_side_by_side_and_a_thin_gap() {
+        let config = ChainConfig::default();
+        let open =
+            |lines: &[MapLine]| -> usize { build_chains(lines, &[], &config).iter().map(|c| c.open_ends.len()).sum() };
+        // Faces 0.2 m apart, ends beside each other: the jamb ends are joined.
+        let jamb = [segment(0, (0.0, 0.0), (0.0, 2.0)), segment(1, (0.2, 0.03), (0.2, 2.0))];
+        assert_eq!(open(&jamb), 2);
+        // Ends 0.5 m apart along the wall: not one wall end.
+        let staggered = [segment(0, (0.0, 0.0), (0.0, 2.0)), segment(1, (0.2, 0.5), (0.2, 2.6))];
+        assert_eq!(open(&staggered), 4);
+        // Running away from each other (two collinear-ish pieces across a door): not joined.
+        let door = [segment(0, (0.0, 0.0), (0.0, -2.0)), segment(1, (0.2, 0.05), (0.2, 2.0))];
+        assert_eq!(open(&door), 4);
+        // Two estimates of one wall 2 cm apart: not two faces.
+        let duplicate = [segment(0, (0.0, 0.0), (0.0, 2.0)), segment(1, (0.02, 0.0), (0.02, 2.0))];
+        assert_eq!(open(&duplicate), 4);
+        // A gap wider than an extractable end face.
+        let wide = [segment(0, (0.0, 0.0), (0.0, 2.0)), segment(1, (0.4, 0.0), (0.4, 2.0))];
+        assert_eq!(open(&wide), 4);
+    }
+
+    #[test]
+    fn ring_of_short_chords_around_a_pillar_is_not_a_chain() {
+        // Six 0.3 m chords of a 0.39 m circle, two missing: an open ring of short segments.
+        let radius = 0.39;
+        let corner = |k: usize| {
+            let a = k as f64 * std::f64::consts::TAU / 8.0;
+            (5.0 + radius * a.cos(), 2.0 + radius * a.sin())
+        };
+        let mut lines: Vec<MapLine> = (0..6).map(|k| segment(k as u32, corner(k), corner(k + 1))).collect();
+        assert!(lines.iter().all(|l| l.length() < 0.45));
+        let config = ChainConfig::default();
+        assert!(build_chains(&lines, &[], &config).is_empty());
+        // With the rule off, it is one open chain.
+        let off = ChainConfig { min_contour_segment: 0.0, ..config };
+        let chains = build_chains(&lines, &[], &off);
+        assert_eq!(chains.len(), 1);
+        assert_eq!(chains[0].open_ends.len(), 2);
+        // A short wall joined to a long one stays in the chain, open ends and all.
+        lines.clear();
+        lines.push(segment(0, (0.0, 0.0), (2.0, 0.0)));
+        lines.push(segment(1, (2.0, 0.0), (2.0, 0.3)));
+        let chains = build_chains(&lines, &[], &config);
+        assert_eq!(chains.len(), 1);
+        assert_eq!(chains[0].lines.len(), 2);
+        assert_eq!(chains[0].open_ends.len(), 2);
+        // A short wall alone is left out.
+        assert!(build_chains(&lines[1..], &[], &config).is_empty());
     }
 }
