@@ -17,9 +17,13 @@
 //!    association retried (recovery from collisions and wheel slip, [`SlamConfig::recovery_sigma`]).
 //! 3. **Update** of the estimator with all pairings at once.
 //! 4. **Maintenance**: endpoints re-projected on the updated lines and extended by the
-//!    observed segments; unmatched observations (long enough) become new lines; lines that now
-//!    are the same wall are merged; lines seen only a few times that the scan sees through are
-//!    dropped (see [`SlamConfig::drop_max_observations`]).
+//!    observed segments, over the stretches their scan points cover (a segment fitted across a
+//!    gap in its points does not grow a map segment over the gap); unmatched observations (long
+//!    enough) become new lines; lines that now are the same wall are merged, and a worse
+//!    estimate lying within a few centimetres of a better one is removed
+//!    ([`SlamConfig::duplicate_distance`]); lines seen only a few times that the scan sees
+//!    through, or explains by a better-known wall, are dropped (see
+//!    [`SlamConfig::drop_max_observations`]).
 //! 5. Corner links from the extraction are recorded for [`Slam::chains`].
 
 mod full;
@@ -159,8 +163,12 @@ pub struct SlamConfig {
     /// matched in the current update, is removed when the current scan sees through it: of its
     /// sample points (every 0.1 m along the segment) that a beam points at (within 1.5°),
     /// at least [`SlamConfig::drop_min_samples`] and at least [`SlamConfig::drop_fraction`] of
-    /// them have the beam's hit farther than the segment by more than
-    /// [`SlamConfig::drop_margin`]. Set to 0 to never drop.
+    /// them are contradicted: the beam's hit is farther than the segment by more than
+    /// [`SlamConfig::drop_margin`] (the scan sees through it), or it is at the segment (within
+    /// the margin) but lies within [`SlamConfig::duplicate_distance`] of another map segment
+    /// with more observations, nearer to that one than to the suspect (the scan explains the
+    /// place by a known wall: the suspect was a bad fit, e.g. a segment cutting a corner or
+    /// overshooting it at an angle). Set to 0 to never drop.
     pub drop_max_observations: u32,
     /// See [`SlamConfig::drop_max_observations`], metres (default 0.2).
     pub drop_margin: f64,
@@ -168,6 +176,16 @@ pub struct SlamConfig {
     pub drop_fraction: f64,
     /// See [`SlamConfig::drop_max_observations`] (default 3).
     pub drop_min_samples: usize,
+    /// Duplicate rule, metres (default 0.05: the LMS200's ±20 mm worst-case range error on each
+    /// of two estimates, and a little): a map line whose two endpoints lie within this distance
+    /// of a line with more observations, within [`SlamConfig::max_merge_angle`] of it and inside
+    /// its extent (grown by [`SlamConfig::max_merge_gap`] at each end) is a second, worse
+    /// estimate of that wall that the merge test refused (its χ² test fails between two
+    /// confident estimates a degree apart); it is removed, and its corner links pass to the
+    /// other. The same distance says when a scan point is explained by a map line in the drop
+    /// rule. A duplicate farther off (a ghost wall of an inconsistent filter) is not touched.
+    /// 0 disables both.
+    pub duplicate_distance: f64,
     /// Recovery from odometry failures (collisions, wheel slip), default
     /// `Some([0.1 m, 0.1 m, 10°])`: when the map is not empty, at least
     /// [`SlamConfig::recovery_min_observations`] observations are valid and fewer than a third of
@@ -209,6 +227,7 @@ impl Default for SlamConfig {
             drop_margin: 0.2,
             drop_fraction: 0.5,
             drop_min_samples: 3,
+            duplicate_distance: 0.05,
             recovery_sigma: Some([0.1, 0.1, 10f64.to_radians()]),
             recovery_min_observations: 3,
             jcbb_max_observations: 40,
@@ -283,7 +302,8 @@ pub struct UpdateReport {
     pub new_lines: Vec<LineId>,
     /// Merges (kept, removed): the second was fused into the first and no longer exists.
     pub merged: Vec<(LineId, LineId)>,
-    /// Lines dropped by the contradiction rule.
+    /// Lines dropped by the contradiction rule ([`SlamConfig::drop_max_observations`]) or as
+    /// duplicates of a better line ([`SlamConfig::duplicate_distance`]).
     pub removed: Vec<LineId>,
     /// True when this update inflated the pose covariance to recover from an odometry failure
     /// (see [`SlamConfig::recovery_sigma`]).
@@ -639,22 +659,27 @@ impl Slam {
             self.features[slot].reproject(line);
         }
         let pose = self.estimator.pose();
+        let support = support_points(extraction);
         let mut touched: Vec<LineId> = Vec::new();
         for &(i, slot) in &paired_obs {
             let line = self.estimator.line(slot);
             let obs = &segments[i];
-            let seen = SegmentExtent::of_points(
-                line,
-                pose.transform_point(obs.endpoints[0]),
-                pose.transform_point(obs.endpoints[1]),
-            );
             let f = &mut self.features[slot];
-            f.segment = f.extent(line).union(seen).endpoints(line);
+            let known = f.extent(line);
+            let grown = match support_pieces(&support[i], line, pose, self.config.max_association_gap) {
+                Some(pieces) => grow_by_pieces(known, &pieces, self.config.max_association_gap),
+                None => known.union(SegmentExtent::of_points(
+                    line,
+                    pose.transform_point(obs.endpoints[0]),
+                    pose.transform_point(obs.endpoints[1]),
+                )),
+            };
+            f.segment = grown.endpoints(line);
             f.observations += 1;
             f.last_seen_step = self.step;
             touched.push(f.id);
         }
-        self.create_lines(segments, &mut report, &mut touched);
+        self.create_lines(segments, &support, &mut report, &mut touched);
         self.record_corner_links(extraction, &report);
         self.merge_touched(&touched, &mut report);
         self.drop_contradicted(extraction, &mut report);
@@ -795,7 +820,13 @@ impl Slam {
     }
 
     /// Unmatched, long enough observations become new lines (state augmentation).
-    fn create_lines(&mut self, segments: &[LineObservation], report: &mut UpdateReport, touched: &mut Vec<LineId>) {
+    fn create_lines(
+        &mut self,
+        segments: &[LineObservation],
+        support: &[Vec<Point2<f64>>],
+        report: &mut UpdateReport,
+        touched: &mut Vec<LineId>,
+    ) {
         let mut new = Vec::new();
         for out in &mut report.observations {
             let creates = matches!(
@@ -823,11 +854,15 @@ impl Slam {
         for (k, &i) in new.iter().enumerate() {
             let line = self.estimator.line(first_slot + k);
             let obs = &segments[i];
-            let extent = SegmentExtent::of_points(
-                line,
-                pose.transform_point(obs.endpoints[0]),
-                pose.transform_point(obs.endpoints[1]),
-            );
+            let extent = support_pieces(&support[i], line, pose, self.config.max_association_gap)
+                .and_then(|pieces| pieces.into_iter().max_by(|a, b| a.length().total_cmp(&b.length())))
+                .unwrap_or_else(|| {
+                    SegmentExtent::of_points(
+                        line,
+                        pose.transform_point(obs.endpoints[0]),
+                        pose.transform_point(obs.endpoints[1]),
+                    )
+                });
             let id = LineId(self.next_id);
             self.next_id += 1;
             self.features.push(Feature {
@@ -870,8 +905,20 @@ impl Slam {
         queue.dedup();
         while let Some(id) = queue.pop() {
             let Some(a) = self.slot_of(id) else { continue };
-            let partner = (0..self.features.len()).find(|&b| b != a && self.same_wall(a, b));
+            let partner = (0..self.features.len())
+                .find(|&b| b != a && (self.same_wall(a, b) || self.duplicate(a, b) || self.duplicate(b, a)));
             let Some(b) = partner else { continue };
+            if !self.same_wall(a, b) {
+                // The duplicate rule: the less observed line goes.
+                let (keep, drop) = if self.duplicate(a, b) { (a, b) } else { (b, a) };
+                let (keep_id, drop_id) = (self.features[keep].id, self.features[drop].id);
+                self.estimator.remove_line(drop);
+                self.features.remove(drop);
+                self.relabel_links(drop_id, keep_id);
+                report.removed.push(drop_id);
+                queue.push(keep_id);
+                continue;
+            }
             let (fa, fb) = (&self.features[a], &self.features[b]);
             let a_wins = fa.observations > fb.observations || (fa.observations == fb.observations && fa.id < fb.id);
             let (keep, drop) = if a_wins { (a, b) } else { (b, a) };
@@ -898,6 +945,24 @@ impl Slam {
             report.merged.push((keep_id, drop_id));
             queue.push(keep_id);
         }
+    }
+
+    /// The duplicate rule of [`SlamConfig::duplicate_distance`]: `b` is a worse estimate of
+    /// the wall of `a`.
+    fn duplicate(&self, a: usize, b: usize) -> bool {
+        let (fa, fb) = (&self.features[a], &self.features[b]);
+        let tolerance = self.config.duplicate_distance;
+        if fb.observations >= fa.observations || tolerance <= 0.0 {
+            return false;
+        }
+        let (la, lb) = (self.estimator.line(a), self.estimator.line(b));
+        if line_difference(la, lb).0[0].abs() > self.config.max_merge_angle
+            || fb.segment.iter().any(|p| la.signed_distance(*p).abs() > tolerance)
+        {
+            return false;
+        }
+        let (known, other) = (fa.extent(la), fb.extent(la));
+        other.start >= known.start - self.config.max_merge_gap && other.end <= known.end + self.config.max_merge_gap
     }
 
     fn same_wall(&self, a: usize, b: usize) -> bool {
@@ -962,6 +1027,7 @@ impl Slam {
         let beams = BeamIndex::new(&extraction.points);
         let pose = self.estimator.pose();
         let matched_now: HashSet<LineId> = report.observations.iter().filter_map(|o| o.matched).collect();
+        let explain_distance = self.config.duplicate_distance;
         for id in suspects {
             if matched_now.contains(&id) {
                 continue;
@@ -970,6 +1036,25 @@ impl Slam {
                 continue;
             };
             let [p, q] = self.features[slot].segment;
+            let suspect_line = self.estimator.line(slot);
+            // Better-observed segments near the suspect that could explain its scan points.
+            let reach = self.config.drop_margin + explain_distance;
+            let explainers: Vec<(Line, SegmentExtent)> = if explain_distance > 0.0 {
+                (0..self.features.len())
+                    .filter(|&o| {
+                        let f = &self.features[o];
+                        o != slot
+                            && f.observations > self.features[slot].observations
+                            && segments_near(f.segment, [p, q], reach)
+                    })
+                    .map(|o| {
+                        let line = self.estimator.line(o);
+                        (line, self.features[o].extent(line))
+                    })
+                    .collect()
+            } else {
+                Vec::new()
+            };
             let length = (q - p).norm();
             let samples = ((length / 0.1).ceil() as usize).clamp(2, 50);
             let (mut through, mut looked) = (0usize, 0usize);
@@ -985,6 +1070,18 @@ impl Slam {
                     looked += 1;
                     if hit > range + self.config.drop_margin {
                         through += 1;
+                    } else if (hit - range).abs() <= self.config.drop_margin && !explainers.is_empty() {
+                        let hit_in_map = pose.transform_point(Point2::from(in_robot.coords * (hit / range)));
+                        let own = suspect_line.signed_distance(hit_in_map).abs();
+                        let explained = explainers.iter().any(|(line, extent)| {
+                            let d = line.signed_distance(hit_in_map).abs();
+                            let s = line.abscissa(hit_in_map);
+                            d <= explain_distance
+                                && d < own
+                                && s >= extent.start - explain_distance
+                                && s <= extent.end + explain_distance
+                        });
+                        through += usize::from(explained);
                     }
                 }
             }
@@ -996,6 +1093,14 @@ impl Slam {
             }
         }
     }
+}
+
+/// The bounding boxes of two segments, grown by `reach`, overlap.
+fn segments_near(a: [Point2<f64>; 2], b: [Point2<f64>; 2], reach: f64) -> bool {
+    let lo = |s: [Point2<f64>; 2]| Point2::new(s[0].x.min(s[1].x), s[0].y.min(s[1].y));
+    let hi = |s: [Point2<f64>; 2]| Point2::new(s[0].x.max(s[1].x), s[0].y.max(s[1].y));
+    let (alo, ahi, blo, bhi) = (lo(a), hi(a), lo(b), hi(b));
+    alo.x - reach <= bhi.x && blo.x - reach <= ahi.x && alo.y - reach <= bhi.y && blo.y - reach <= ahi.y
 }
 
 /// The scan points sorted by bearing from the robot origin, for "what does the beam toward
@@ -1033,6 +1138,63 @@ impl BeamIndex {
             .filter(|(d, _)| *d <= tolerance)
             .min_by(|a, b| a.0.total_cmp(&b.0))
             .map(|(_, r)| r)
+    }
+}
+
+/// The scan points supporting each extracted segment (robot frame), from
+/// [`Extraction::point_segment`]; empty lists when the extraction did not label its points.
+fn support_points(extraction: &Extraction) -> Vec<Vec<Point2<f64>>> {
+    let mut support = vec![Vec::new(); extraction.segments.len()];
+    for (p, label) in extraction.points.iter().zip(&extraction.point_segment) {
+        if let Some(list) = label.and_then(|i| support.get_mut(i)) {
+            list.push(*p);
+        }
+    }
+    support
+}
+
+/// The stretches of `line` (map frame) that an observed segment's supporting points cover: the
+/// points' abscissae, cut wherever two neighbours are more than `min_gap` and more than three
+/// times the median spacing apart. A gap in the support is a stretch that the scan did not see
+/// (beams that returned nothing, or hit something nearer); a segment fitted across it (two
+/// collinear objects, or a wall and a pillar lined up with it) must not grow a map segment over
+/// it. `None` when fewer than two points are known (the extraction did not label them).
+fn support_pieces(
+    points_in_robot: &[Point2<f64>],
+    line: Line,
+    pose_map_robot: Pose2,
+    min_gap: f64,
+) -> Option<Vec<SegmentExtent>> {
+    if points_in_robot.len() < 2 {
+        return None;
+    }
+    let mut s: Vec<f64> = points_in_robot.iter().map(|p| line.abscissa(pose_map_robot.transform_point(*p))).collect();
+    s.sort_by(f64::total_cmp);
+    let mut spacing: Vec<f64> = s.windows(2).map(|w| w[1] - w[0]).collect();
+    let (_, median, _) = spacing.select_nth_unstable_by(s.len() / 2 - 1, f64::total_cmp);
+    let cut = min_gap.max(3.0 * *median);
+    let mut pieces = Vec::new();
+    let mut start = s[0];
+    for w in s.windows(2) {
+        if w[1] - w[0] > cut {
+            pieces.push(SegmentExtent { start, end: w[0] });
+            start = w[1];
+        }
+    }
+    pieces.push(SegmentExtent { start, end: s[s.len() - 1] });
+    Some(pieces)
+}
+
+/// `known` grown by the pieces that overlap it or leave at most `max_gap`, and by those next
+/// to what was added.
+fn grow_by_pieces(known: SegmentExtent, pieces: &[SegmentExtent], max_gap: f64) -> SegmentExtent {
+    let mut grown = known;
+    let mut used = vec![false; pieces.len()];
+    loop {
+        let next = pieces.iter().enumerate().find(|(k, p)| !used[*k] && grown.gap(**p) <= max_gap);
+        let Some((k, piece)) = next else { return grown };
+        used[k] = true;
+        grown = grown.union(*piece);
     }
 }
 

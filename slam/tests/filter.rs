@@ -338,3 +338,137 @@ fn a_cluttered_scan_with_hundreds_of_segments_is_handled() {
         assert_eq!(slam.lines().len(), 300);
     }
 }
+
+/// Points every 5 cm on the map segment `a`–`b`, in the frame of `pose_map_robot`.
+fn points_on(a: (f64, f64), b: (f64, f64), pose_map_robot: Pose2) -> Vec<Point2<f64>> {
+    let (a, b) = (Point2::new(a.0, a.1), Point2::new(b.0, b.1));
+    let n = ((b - a).norm() / 0.05).ceil() as usize;
+    (0..=n).map(|k| pose_map_robot.inverse_transform_point(a + (b - a) * (k as f64 / n as f64))).collect()
+}
+
+/// The x range of a map segment.
+fn x_extent(line: &MapLine) -> [f64; 2] {
+    let [a, b] = line.segment.map(|p| p.x);
+    [a.min(b), a.max(b)]
+}
+
+/// Regression (lab_complex, the notch): a wall and a pillar lined up with it, with no returns
+/// between them, were extracted as one segment; the map segment of the wall grew 2.3 m across
+/// the gap to the pillar. The extent now grows only over the stretches the segment's points
+/// cover.
+#[test]
+fn segment_fitted_across_a_gap_in_its_support_does_not_grow_the_map_segment_over_the_gap() {
+    for filter in FILTERS {
+        let pose = Pose2::IDENTITY;
+        let mut slam = slam(filter);
+        let mut first = extraction(vec![seen((0.0, 2.0), (2.0, 2.0), pose)]);
+        first.points = points_on((0.0, 2.0), (2.0, 2.0), pose);
+        first.point_segment = vec![Some(0); first.points.len()];
+        let wall = slam.update(&first).new_lines[0];
+        // The same line observed from 0 to 4.5 m, with points only on [0, 2.2] and [4.3, 4.5].
+        let mut points = points_on((0.0, 2.0), (2.2, 2.0), pose);
+        points.extend(points_on((4.3, 2.0), (4.5, 2.0), pose));
+        let mut gapped = extraction(vec![seen((0.0, 2.0), (4.5, 2.0), pose)]);
+        gapped.point_segment = vec![Some(0); points.len()];
+        gapped.points = points;
+        slam.predict(&still());
+        let report = slam.update(&gapped);
+        assert_eq!(report.observations[0].matched, Some(wall), "{filter}: {report:?}");
+        let xs = x_extent(&slam.line(wall).unwrap());
+        assert!(xs[0].abs() < 0.01 && (xs[1] - 2.2).abs() < 0.01, "{filter}: extent x {xs:?}, expected [0, 2.2] m");
+        // Points that cover the whole observed segment grow it all the way.
+        let mut full = extraction(vec![seen((0.0, 2.0), (4.5, 2.0), pose)]);
+        full.points = points_on((0.0, 2.0), (4.5, 2.0), pose);
+        full.point_segment = vec![Some(0); full.points.len()];
+        slam.predict(&still());
+        slam.update(&full);
+        let xs = x_extent(&slam.line(wall).unwrap());
+        assert!((xs[1] - 4.5).abs() < 0.01, "{filter}: extent x {xs:?}, expected [0, 4.5] m");
+        // A new line from a gapped observation takes its longest covered stretch.
+        let mut slam = self::slam(filter);
+        let mut points = points_on((0.0, 2.0), (0.2, 2.0), pose);
+        points.extend(points_on((1.0, 2.0), (3.0, 2.0), pose));
+        let mut gapped = extraction(vec![seen((0.0, 2.0), (3.0, 2.0), pose)]);
+        gapped.point_segment = vec![Some(0); points.len()];
+        gapped.points = points;
+        let id = slam.update(&gapped).new_lines[0];
+        let xs = x_extent(&slam.line(id).unwrap());
+        assert!((xs[0] - 1.0).abs() < 0.01 && (xs[1] - 3.0).abs() < 0.01, "{filter}: new line x {xs:?}");
+    }
+}
+
+/// Regression (angled, lab_complex): an observation a degree or two off a confidently known
+/// wall fails the match gate and the merge test, and became a second line on the wall; its end
+/// in the middle of the wall stayed an open end that no exploration could close. A worse
+/// estimate within 5 cm of a better one is now removed; one farther off (a ghost wall) is kept.
+#[test]
+fn a_worse_estimate_of_a_known_wall_is_removed_and_a_ghost_farther_off_is_kept() {
+    for filter in FILTERS {
+        for (offset, removed) in [(0.0, true), (0.08, false)] {
+            let pose = Pose2::IDENTITY;
+            let mut slam = slam(filter);
+            let wall = slam.update(&extraction(vec![seen((-3.0, 2.0), (3.0, 2.0), pose)])).new_lines[0];
+            for _ in 0..20 {
+                slam.predict(&still());
+                slam.update(&extraction(vec![seen((-3.0, 2.0), (3.0, 2.0), pose)]));
+            }
+            // 2° off the wall, ends 3.5 cm from it (plus the offset).
+            let tilt = 2f64.to_radians().tan();
+            let duplicate = seen((-1.0, 2.0 + offset - tilt), (1.0, 2.0 + offset + tilt), pose);
+            slam.predict(&still());
+            let report = slam.update(&extraction(vec![duplicate]));
+            assert_eq!(report.new_lines.len(), 1, "{filter}, offset {offset} m: {report:?}");
+            let created = report.new_lines[0];
+            let lines = slam.lines();
+            if removed {
+                assert_eq!(report.removed, vec![created], "{filter}: {report:?}");
+                assert_eq!(lines.len(), 1, "{filter}: {lines:#?}");
+                assert_eq!(lines[0].id, wall);
+            } else {
+                assert!(report.removed.is_empty(), "{filter}, offset {offset} m: {report:?}");
+                assert_eq!(lines.len(), 2, "{filter}, offset {offset} m: {lines:#?}");
+            }
+        }
+    }
+}
+
+/// Regression (lab_complex, the alcove and notch corners): segments fitted across a corner, or
+/// overshooting it at 8–10°, were created once, never matched again and stayed as short ghost
+/// walls. A line seen once whose place the next scan explains by a better-known wall is dropped;
+/// a real wall seen once, whose place the scan shows as its own, stays.
+#[test]
+fn a_line_seen_once_whose_place_the_next_scan_explains_by_a_known_wall_is_dropped() {
+    for filter in FILTERS {
+        let pose = Pose2::IDENTITY;
+        let mut slam = slam(filter);
+        let wall = seen((-4.0, 3.0), (4.0, 3.0), pose);
+        slam.update(&extraction(vec![wall]));
+        slam.predict(&still());
+        // A bad fit 8.5° off the wall, crossing it, and a real short wall at y = 2.5.
+        let tilt = 8.5f64.to_radians().tan() * 0.2;
+        let ghost = seen((0.0, 3.0 - tilt), (0.4, 3.0 + tilt), pose);
+        let real = seen((1.0, 2.5), (1.5, 2.5), pose);
+        let report = slam.update(&extraction(vec![wall, ghost, real]));
+        assert_eq!(report.new_lines.len(), 2, "{filter}: {report:?}");
+        let (ghost_id, real_id) = (report.new_lines[0], report.new_lines[1]);
+        // The next scan: beams every 0.5° hit y = 3, except where the short wall stands.
+        let points: Vec<Point2<f64>> = (40..=280)
+            .map(|k| {
+                let t = (f64::from(k) * 0.5).to_radians();
+                let x_near = 2.5 * t.cos() / t.sin();
+                if (1.0..=1.5).contains(&x_near) {
+                    Point2::new(x_near, 2.5)
+                } else {
+                    Point2::new(3.0 * t.cos() / t.sin(), 3.0)
+                }
+            })
+            .collect();
+        let mut next = extraction(vec![wall]);
+        next.point_segment = points.iter().map(|p| (p.y > 2.9).then_some(0)).collect();
+        next.points = points;
+        slam.predict(&still());
+        let report = slam.update(&next);
+        assert_eq!(report.removed, vec![ghost_id], "{filter}: {report:?}");
+        assert!(slam.line(real_id).is_some(), "{filter}: the real wall stays");
+    }
+}
