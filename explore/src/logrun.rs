@@ -1,22 +1,33 @@
-//! SLAM over a recorded or real laser log (CARMEN): read, extract, predict and update for every
-//! scan, keep the trajectory, and draw the map with the scan points at the estimated poses.
+//! SLAM over a recorded or real laser log (CARMEN): read, extract, predict and update, keep the
+//! trajectory, and draw the map with the scan points at the estimated poses.
 //! Entry points: [`LogRunConfig`], [`run_log`], [`LogRun::write`].
+//!
+//! On a real log the filter is updated once the robot has moved or turned enough since the last
+//! update (as GMapping does with its `linearUpdate`/`angularUpdate`), not with every scan: at 5 Hz
+//! consecutive scans of a slow robot see the same walls with the same systematic errors (walls
+//! that are not quite flat, clutter), and fusing each as an independent measurement makes the
+//! map overconfident. The odometry in between is compounded into one increment, and the noise
+//! model is applied to that increment, so that its parameters mean "σ per metre (per radian)
+//! between two updates", whatever the scan rate of the log.
 
 use crate::output::{covariance_string, tum_string, write_atomic, MapFile, OutputError};
 use crate::render::MapFigure;
-use nalgebra::{Matrix3, Point2};
+use nalgebra::{Matrix2, Matrix3, Point2};
 use smartrob_slam::chain::Chain;
 use smartrob_slam::extraction::{ExtractionConfig, Extractor};
+use smartrob_slam::features::Extraction;
 use smartrob_slam::filter::{Slam, SlamConfig};
 use smartrob_slam::log::{open_log, LogError, LogOptions};
 use smartrob_slam::map::MapLine;
-use smartrob_slam::Pose2;
+use smartrob_slam::{OdometryIncrement, OdometryNoiseModel, Pose2};
 use std::path::{Path, PathBuf};
 
 /// Settings of a log run.
 #[derive(Debug, Clone)]
 pub struct LogRunConfig {
     /// Reader settings (noise model for the log's odometry, range noise, malformed-line policy).
+    /// On a real log the noise model is applied to the odometry between two updates (see the
+    /// module documentation).
     pub log: LogOptions,
     /// Extraction settings.
     pub extraction: ExtractionConfig,
@@ -24,16 +35,46 @@ pub struct LogRunConfig {
     pub slam: SlamConfig,
     /// Stop after this many scans (all when `None`).
     pub max_scans: Option<usize>,
+    /// The filter is updated with a scan only once the robot has moved this far since the last
+    /// update (odometry), metres; the increments in between are compounded into one prediction.
+    pub update_distance: f64,
+    /// …or turned this much, radians.
+    pub update_angle: f64,
+    /// Standard deviations (α in radians, r in metres) added in quadrature to the covariance of
+    /// every extracted line before the update: the model error of real walls (not flat, not
+    /// straight, clutter against them), which the per-beam range noise does not describe.
+    pub observation_sigma_floor: [f64; 2],
+    /// Extracted segments with fewer supporting points are not given to the filter.
+    pub min_observation_points: usize,
 }
 
+/// The odometry error model of [`LogRunConfig::default`], applied to the odometry between two
+/// filter updates. Measured on the relations of the three benchmark logs (odometry increment
+/// against the true relation, pairs of scans about 0.3 m apart): the heading error is about
+/// 0.02–0.06 rad per 0.3 m with a systematic part (Intel's odometry turns −0.063 rad per metre
+/// driven), the along-track error reaches 16 % of the distance (ACES) and in-place turns err by
+/// 5–10 %. The model is set above these so that the filter's gates hold the truth.
+pub const REAL_LOG_ODOMETRY_NOISE: OdometryNoiseModel = OdometryNoiseModel {
+    sigma_per_metre: 0.1,
+    sigma_turn_per_metre: 0.2,
+    sigma_per_radian: 0.3,
+    sigma_floor: [1e-3, 1e-3, 2e-3],
+};
+
 impl Default for LogRunConfig {
-    /// Settings suited to the real logs of `../shared/data` (Intel, ACES, Freiburg 079).
+    /// Settings suited to the real logs of `../shared/data` (Intel, ACES, Freiburg 079): the
+    /// reader's defaults with [`REAL_LOG_ODOMETRY_NOISE`], the default extraction and SLAM
+    /// settings, an update every 0.2 m or 0.1 rad (5.7°).
     fn default() -> Self {
         LogRunConfig {
-            log: LogOptions::default(),
+            log: LogOptions { odometry_noise: REAL_LOG_ODOMETRY_NOISE, ..LogOptions::default() },
             extraction: ExtractionConfig::default(),
             slam: SlamConfig::default(),
             max_scans: None,
+            update_distance: 0.2,
+            update_angle: 0.1,
+            observation_sigma_floor: [0.0, 0.0],
+            min_observation_points: 0,
         }
     }
 }
@@ -65,17 +106,49 @@ pub struct LogRun {
     pub skipped_lines: usize,
     /// Wall-clock seconds.
     pub wall_time: f64,
+    /// One entry per filter update.
+    pub steps: Vec<LogStep>,
+}
+
+/// What one filter update of a log run did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LogStep {
+    /// Index of the scan (0-based, in file order).
+    pub scan: usize,
+    /// Its timestamp, seconds.
+    pub timestamp: f64,
+    /// Extracted segments.
+    pub observations: usize,
+    /// Segments fused into map lines.
+    pub matched: usize,
+    /// Lines created.
+    pub created: usize,
+    /// Whether the update recovered from an odometry failure.
+    pub recovered: bool,
+    /// The correction of the update: the predicted pose to the updated one, in the predicted
+    /// pose's frame.
+    pub correction: Pose2,
+    /// Map lines after the update.
+    pub lines: usize,
 }
 
 /// Runs the line-feature EKF over a whole log. `progress` gets the number of scans done.
+///
+/// A real log runs with `config` as given: the odometry of the scans between two filter
+/// updates ([`LogRunConfig::update_distance`], [`LogRunConfig::update_angle`]) is compounded
+/// into one increment whose covariance is [`LogOptions::odometry_noise`] of that increment, the
+/// extracted segments are conditioned ([`LogRunConfig::min_observation_points`],
+/// [`LogRunConfig::observation_sigma_floor`]), and the poses of the scans in between are the
+/// last estimate ⊕ the odometry since. A log recorded by `smartrob explore --record` (it has
+/// `PARAM smartrob_log_version`) runs as the online run did, so that it reproduces its map bit
+/// for bit: default extraction and SLAM settings (the filter of `config`), an update with every
+/// frame and the recorded covariances.
 ///
 /// # Errors
 /// A log that cannot be opened, or a malformed line when not skipping them.
 pub fn run_log(path: &Path, config: &LogRunConfig, progress: &mut dyn FnMut(usize)) -> Result<LogRun, LogError> {
     let clock = std::time::Instant::now();
     let mut reader = open_log(path, config.log.clone())?;
-    let mut extractor = Extractor::new(config.extraction.clone());
-    let mut slam = Slam::new(config.slam);
     let mut run = LogRun {
         source: path.to_path_buf(),
         config: config.clone(),
@@ -89,28 +162,85 @@ pub fn run_log(path: &Path, config: &LogRunConfig, progress: &mut dyn FnMut(usiz
         points: Vec::new(),
         skipped_lines: 0,
         wall_time: 0.0,
+        steps: Vec::new(),
     };
+    // Settled at the first frame, once the header's PARAM lines are read.
+    let mut state: Option<(Extractor, Slam, bool)> = None;
     let mut odom_start: Option<Pose2> = None;
     let mut truth_start: Option<Pose2> = None;
+    // Odometry since the last update, compounded, with the compounded per-frame covariances.
+    let mut pending = Pose2::IDENTITY;
+    let mut pending_cov = Matrix3::zeros();
     let mut n = 0usize;
-    for record in reader.by_ref() {
+    while let Some(record) = reader.next() {
         let record = record?;
+        let (extractor, slam, recorded) = state.get_or_insert_with(|| {
+            if reader.params().contains_key(RECORDED_PARAM) {
+                let slam = SlamConfig { filter: config.slam.filter, ..SlamConfig::default() };
+                (Extractor::new(ExtractionConfig::default()), Slam::new(slam), true)
+            } else {
+                (Extractor::new(config.extraction.clone()), Slam::new(config.slam), false)
+            }
+        });
         let frame = &record.frame;
-        slam.predict(&frame.odometry);
-        let extraction = extractor.extract(&frame.scans);
-        slam.update(&extraction);
+        let odo = &frame.odometry;
+        if odo.delta.is_finite() && odo.covariance.iter().all(|v| v.is_finite()) {
+            let (j1, j2) = pending.compose_jacobians(odo.delta);
+            pending_cov = j1 * pending_cov * j1.transpose() + j2 * odo.covariance * j2.transpose();
+            pending = pending.compose(odo.delta);
+        }
+        let due = *recorded
+            || n == 0
+            || pending.x.hypot(pending.y) >= config.update_distance
+            || pending.phi.abs() >= config.update_angle;
         let t = frame.timestamp;
-        let pose = slam.pose();
+        let covariance_of = |pending: Pose2, pending_cov: Matrix3<f64>| {
+            if *recorded {
+                pending_cov
+            } else {
+                config.log.odometry_noise.covariance(pending)
+            }
+        };
+        let (pose, covariance) = if due {
+            let q = covariance_of(pending, pending_cov);
+            slam.predict(&OdometryIncrement { timestamp: t, delta: pending, covariance: q });
+            pending = Pose2::IDENTITY;
+            pending_cov = Matrix3::zeros();
+            let predicted = slam.pose();
+            let mut extraction = extractor.extract(&frame.scans);
+            if !*recorded {
+                condition(&mut extraction, config);
+            }
+            let report = slam.update(&extraction);
+            let pose = slam.pose();
+            run.steps.push(LogStep {
+                scan: n,
+                timestamp: t,
+                observations: extraction.segments.len(),
+                matched: report.num_matched(),
+                created: report.new_lines.len(),
+                recovered: report.recovered,
+                correction: predicted.between(pose),
+                lines: slam.num_lines(),
+            });
+            if run.steps.len() % POINT_EVERY == 1 {
+                run.points.extend(extraction.points.iter().step_by(2).map(|p| pose.transform_point(*p)));
+            }
+            (pose, slam.pose_covariance())
+        } else {
+            let base = slam.pose();
+            let (j1, j2) = base.compose_jacobians(pending);
+            let p = slam.pose_covariance();
+            let q = covariance_of(pending, pending_cov);
+            (base.compose(pending), j1 * p * j1.transpose() + j2 * q * j2.transpose())
+        };
         run.trajectory.push((t, pose));
-        run.covariances.push((t, slam.pose_covariance()));
+        run.covariances.push((t, covariance));
         let start = *odom_start.get_or_insert(record.pose_odom);
         run.odometry.push((t, start.between(record.pose_odom)));
         if let Some(gt) = record.ground_truth {
             let start = *truth_start.get_or_insert(gt);
             run.ground_truth.push((t, start.between(gt)));
-        }
-        if n % 5 == 0 {
-            run.points.extend(extraction.points.iter().step_by(2).map(|p| pose.transform_point(*p)));
         }
         n += 1;
         progress(n);
@@ -119,11 +249,56 @@ pub fn run_log(path: &Path, config: &LogRunConfig, progress: &mut dyn FnMut(usiz
         }
     }
     run.skipped_lines = reader.skipped();
-    run.lines = slam.lines();
-    run.chains = slam.chains();
-    run.final_pose = (slam.pose(), slam.pose_covariance());
+    if let Some((_, slam, _)) = &state {
+        run.lines = slam.lines();
+        run.chains = slam.chains();
+        run.final_pose = (slam.pose(), slam.pose_covariance());
+    }
     run.wall_time = clock.elapsed().as_secs_f64();
     Ok(run)
+}
+
+/// The `PARAM` that marks a log recorded by smartrob.
+const RECORDED_PARAM: &str = "smartrob_log_version";
+
+/// The figure's scan points come from every this many updates.
+const POINT_EVERY: usize = 3;
+
+/// Drops the segments with too few points (renumbering corners and point labels) and adds the
+/// model-error floor to the covariance of the others.
+fn condition(extraction: &mut Extraction, config: &LogRunConfig) {
+    let [sa, sr] = config.observation_sigma_floor;
+    let floor = Matrix2::new(sa * sa, 0.0, 0.0, sr * sr);
+    let keep: Vec<bool> = extraction.segments.iter().map(|s| s.num_points >= config.min_observation_points).collect();
+    if keep.iter().any(|k| !k) {
+        let mut renumber = vec![None; keep.len()];
+        let mut next = 0;
+        for (i, &k) in keep.iter().enumerate() {
+            if k {
+                renumber[i] = Some(next);
+                next += 1;
+            }
+        }
+        let mut i = 0;
+        extraction.segments.retain(|_| {
+            i += 1;
+            keep[i - 1]
+        });
+        extraction.corners.retain_mut(|c| match (renumber[c.first], renumber[c.second]) {
+            (Some(a), Some(b)) => {
+                c.first = a;
+                c.second = b;
+                true
+            }
+            _ => false,
+        });
+        for label in &mut extraction.point_segment {
+            *label = label.and_then(|s| renumber[s]);
+        }
+    }
+    for s in &mut extraction.segments {
+        s.covariance += floor;
+    }
 }
 
 impl LogRun {
@@ -163,6 +338,8 @@ impl LogRun {
             "wall_time": self.wall_time,
             "scans_per_second": if self.wall_time > 0.0 { self.trajectory.len() as f64 / self.wall_time } else { 0.0 },
             "lines": self.lines.len(),
+            "updates": self.steps.len(),
+            "recoveries": self.steps.iter().filter(|s| s.recovered).count(),
             "chains": self.chains.len(),
         })
     }

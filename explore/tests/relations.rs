@@ -52,3 +52,40 @@ fn raw_odometry_reproduces_the_published_sanity_values() {
         );
     }
 }
+
+/// The full EKF over the first 4000 scans of the Intel log (the robot's first tours of the
+/// central loop and its rooms, 805 relations inside the prefix) with the settings for real logs:
+/// its relation error must be at least ten times below raw odometry's on the same relations.
+#[test]
+fn full_ekf_on_an_intel_prefix_beats_odometry_tenfold() {
+    use smartrob_explore::logrun::{run_log, LogRunConfig};
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data");
+    if !data.is_dir() {
+        eprintln!("skipping full_ekf_on_an_intel_prefix_beats_odometry_tenfold: {} is absent", data.display());
+        return;
+    }
+    let config = LogRunConfig { max_scans: Some(4000), ..LogRunConfig::default() };
+    assert_eq!(config.slam.filter, smartrob_slam::filter::FilterKind::Full);
+    let run = run_log(&data.join("intel/intel.clf.gz"), &config, &mut |_| {}).expect("run the log");
+    assert_eq!(run.trajectory.len(), 4000);
+    let relations = read_relations(data.join("intel/intel.relations")).expect("read relations");
+    let estimate = relation_errors(&run.trajectory, &relations);
+    let odometry = relation_errors(&run.odometry, &relations);
+    eprintln!("Intel, first 4000 scans, {} lines, {:.1} s", run.lines.len(), run.wall_time);
+    eprintln!("  full EKF: {estimate}");
+    eprintln!("  odometry: {odometry}");
+    assert_eq!(estimate.used, odometry.used);
+    assert!(estimate.used > 400, "only {} relations inside the prefix", estimate.used);
+    assert!(
+        estimate.translation.mean * 10.0 <= odometry.translation.mean,
+        "translational error {:.3} m, odometry {:.3} m: not ten times below",
+        estimate.translation.mean,
+        odometry.translation.mean
+    );
+    assert!(
+        estimate.rotation_deg.mean * 10.0 <= odometry.rotation_deg.mean,
+        "rotational error {:.2}°, odometry {:.2}°: not ten times below",
+        estimate.rotation_deg.mean,
+        odometry.rotation_deg.mean
+    );
+}
