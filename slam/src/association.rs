@@ -117,14 +117,20 @@ struct Search<'a> {
 
 /// The Cholesky factor L of the joint innovation covariance of the current hypothesis and
 /// w = L⁻¹ν, grown by two rows per added pairing (block Cholesky), so that the joint NIS |w|²
-/// of each child node costs O(k²) instead of a fresh O(k³) factorisation.
+/// of each child node costs O(k²) instead of a fresh O(k³) factorisation. No allocation per
+/// node: L is one packed buffer and the scratch is reused; each chosen pairing keeps its
+/// robot–line covariance, so a push asks the filter for one P_r,j and k line–line blocks.
 struct IncrementalJoint<'a> {
     covariance: &'a dyn JointCovariance,
     p_rr: Matrix3<f64>,
-    chosen: Vec<&'a Candidate>,
-    /// Row r of L holds its r + 1 entries on and left of the diagonal.
-    l: Vec<Vec<f64>>,
+    /// The chosen pairings with their P_r,j.
+    chosen: Vec<(&'a Candidate, Matrix3x2<f64>)>,
+    /// Row r of L holds its r + 1 entries on and left of the diagonal, rows packed one after
+    /// the other (row r starts at r(r + 1)/2).
+    l: Vec<f64>,
     w: Vec<f64>,
+    /// Scratch: X = L⁻¹B, one [column 0, column 1] pair per row of L.
+    x: Vec<[f64; 2]>,
 }
 
 impl<'a> IncrementalJoint<'a> {
@@ -135,6 +141,7 @@ impl<'a> IncrementalJoint<'a> {
             chosen: Vec::new(),
             l: Vec::new(),
             w: Vec::new(),
+            x: Vec::new(),
         }
     }
 
@@ -143,16 +150,19 @@ impl<'a> IncrementalJoint<'a> {
     fn push(&mut self, c: &'a Candidate) -> Option<f64> {
         let m = self.w.len();
         // B = cross-covariance of the current innovations with the new one (m×2).
-        let mut x = vec![[0.0f64; 2]; m];
-        for (idx, a) in self.chosen.iter().enumerate() {
-            let block = cross_block(self.covariance, &self.p_rr, a, c);
-            x[2 * idx] = [block[(0, 0)], block[(0, 1)]];
-            x[2 * idx + 1] = [block[(1, 0)], block[(1, 1)]];
+        let p_rc = self.covariance.robot_line_covariance(c.slot);
+        let x = &mut self.x;
+        x.clear();
+        for (a, p_ra) in &self.chosen {
+            let p_ac = self.covariance.line_line_covariance(a.slot, c.slot);
+            let block = cross_block_of(&self.p_rr, a, p_ra, c, &p_rc, &p_ac);
+            x.push([block[(0, 0)], block[(0, 1)]]);
+            x.push([block[(1, 0)], block[(1, 1)]]);
         }
         // X = L⁻¹ B by forward substitution.
         for r in 0..m {
+            let row = &self.l[r * (r + 1) / 2..][..=r];
             let (done, rest) = x.split_at_mut(r);
-            let row = &self.l[r];
             for (col, v) in rest[0].iter_mut().enumerate() {
                 let mut acc = *v;
                 for (lq, xq) in row[..r].iter().zip(done.iter()) {
@@ -185,22 +195,22 @@ impl<'a> IncrementalJoint<'a> {
         let m11 = m11.sqrt();
         let z0 = y[0] / m00;
         let z1 = (y[1] - m10 * z0) / m11;
-        let mut row0: Vec<f64> = x.iter().map(|r| r[0]).collect();
-        row0.push(m00);
-        let mut row1: Vec<f64> = x.iter().map(|r| r[1]).collect();
-        row1.push(m10);
-        row1.push(m11);
-        self.l.push(row0);
-        self.l.push(row1);
+        self.l.extend(x.iter().map(|r| r[0]));
+        self.l.push(m00);
+        self.l.extend(x.iter().map(|r| r[1]));
+        self.l.push(m10);
+        self.l.push(m11);
         self.w.push(z0);
         self.w.push(z1);
-        self.chosen.push(c);
+        self.chosen.push((c, p_rc));
         Some(z0 * z0 + z1 * z1)
     }
 
     fn pop(&mut self) {
-        self.l.truncate(self.l.len() - 2);
-        self.w.truncate(self.w.len() - 2);
+        // The last two rows hold n − 1 and n entries (n = rows before the pop).
+        let n = self.w.len();
+        self.l.truncate(self.l.len() - (2 * n - 1));
+        self.w.truncate(n - 2);
         self.chosen.pop();
     }
 }
@@ -211,6 +221,18 @@ fn cross_block(covariance: &dyn JointCovariance, p_rr: &Matrix3<f64>, a: &Candid
     let p_ra = covariance.robot_line_covariance(a.slot);
     let p_rb = covariance.robot_line_covariance(b.slot);
     let p_ab = covariance.line_line_covariance(a.slot, b.slot);
+    cross_block_of(p_rr, a, &p_ra, b, &p_rb, &p_ab)
+}
+
+/// [`cross_block`] from the covariance blocks: H_a P H_bᵀ with H sparse (robot and own line).
+fn cross_block_of(
+    p_rr: &Matrix3<f64>,
+    a: &Candidate,
+    p_ra: &Matrix3x2<f64>,
+    b: &Candidate,
+    p_rb: &Matrix3x2<f64>,
+    p_ab: &Matrix2<f64>,
+) -> Matrix2<f64> {
     a.h_pose * p_rr * b.h_pose.transpose()
         + a.h_pose * p_rb * b.h_line.transpose()
         + a.h_line * p_ra.transpose() * b.h_pose.transpose()
@@ -476,6 +498,13 @@ mod tests {
         }
         inc.pop();
         assert_eq!(inc.w.len(), 6);
+        // After a pop the packed factor continues as if the popped pairing was never added.
+        inc.pop();
+        let replaced = inc.push(&cands[3]).unwrap();
+        let chosen: Vec<&Candidate> = vec![&cands[0], &cands[1], &cands[3]];
+        let before: f64 = joint_nis(&chosen[..2], &blocks).unwrap();
+        assert_relative_eq!(before + replaced, joint_nis(&chosen, &blocks).unwrap(), max_relative = 1e-9);
+        assert_eq!(inc.l.len(), 6 * 7 / 2);
     }
 
     #[test]

@@ -905,8 +905,13 @@ impl Slam {
         queue.dedup();
         while let Some(id) = queue.pop() {
             let Some(a) = self.slot_of(id) else { continue };
+            // Both rules need a point of one segment within max_merge_gap along and
+            // max_merge_distance (or duplicate_distance) across of the other: a cheap box test
+            // first.
+            let reach = self.config.max_merge_gap + self.config.max_merge_distance.max(self.config.duplicate_distance);
+            let near = |b: usize| segments_near(self.features[a].segment, self.features[b].segment, reach);
             let partner = (0..self.features.len())
-                .find(|&b| b != a && (self.same_wall(a, b) || self.duplicate(a, b) || self.duplicate(b, a)));
+                .find(|&b| b != a && near(b) && (self.same_wall(a, b) || self.duplicate(a, b) || self.duplicate(b, a)));
             let Some(b) = partner else { continue };
             if !self.same_wall(a, b) {
                 // The duplicate rule: the less observed line goes.
@@ -1168,8 +1173,21 @@ fn support_pieces(
     if points_in_robot.len() < 2 {
         return None;
     }
-    let mut s: Vec<f64> = points_in_robot.iter().map(|p| line.abscissa(pose_map_robot.transform_point(*p))).collect();
-    s.sort_by(f64::total_cmp);
+    // Abscissa along the map line of a robot-frame point: d·(R p + t) = (Rᵀd)·p + d·t.
+    let d = line.direction();
+    let d_in_robot = pose_map_robot.rotation().transpose() * d;
+    let offset = d.x * pose_map_robot.x + d.y * pose_map_robot.y;
+    let mut s: Vec<f64> = points_in_robot.iter().map(|p| d_in_robot.dot(&p.coords) + offset).collect();
+    // The points come in scan order: usually already monotonic along the line.
+    if s.windows(2).all(|w| w[0] >= w[1]) {
+        s.reverse();
+    } else if !s.windows(2).all(|w| w[0] <= w[1]) {
+        s.sort_by(f64::total_cmp);
+    }
+    let (first, last) = (s[0], s[s.len() - 1]);
+    if s.windows(2).all(|w| w[1] - w[0] <= min_gap) {
+        return Some(vec![SegmentExtent { start: first, end: last }]);
+    }
     let mut spacing: Vec<f64> = s.windows(2).map(|w| w[1] - w[0]).collect();
     let (_, median, _) = spacing.select_nth_unstable_by(s.len() / 2 - 1, f64::total_cmp);
     let cut = min_gap.max(3.0 * *median);
@@ -1181,7 +1199,7 @@ fn support_pieces(
             start = w[1];
         }
     }
-    pieces.push(SegmentExtent { start, end: s[s.len() - 1] });
+    pieces.push(SegmentExtent { start, end: last });
     Some(pieces)
 }
 
