@@ -93,7 +93,7 @@ pub fn markdown_table(rows: &[BatchRow]) -> String {
     };
     for r in rows {
         s.push_str(&format!(
-            "| {} | {} | {} | {} | {:.3} | {:.3} | {} | {:.3} | {} | {:.0} | {:.0} |\n",
+            "| {} | {} | {} | {} | {:.3} | {:.3} | {} | {:.3} | {} | {} | {:.0} | {:.0} |\n",
             r.world,
             r.filter,
             r.seed,
@@ -103,6 +103,7 @@ pub fn markdown_table(rows: &[BatchRow]) -> String {
             r.ghosts,
             r.ate,
             nees(r.nees),
+            r.nees_inside.map_or("n/a".to_string(), |f| format!("{:.0}%", 100.0 * f)),
             r.sim_time,
             r.realtime_factor
         ));
