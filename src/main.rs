@@ -105,6 +105,8 @@ enum Command {
         /// Also record the sensor stream as a CARMEN log.
         #[arg(long)]
         record: Option<PathBuf>,
+        #[command(flatten)]
+        odometry: OdometryArgs,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
@@ -133,6 +135,8 @@ enum Command {
         /// Also write the table to this file.
         #[arg(long)]
         out: Option<PathBuf>,
+        #[command(flatten)]
+        odometry: OdometryArgs,
         /// No per-run lines on stderr.
         #[arg(long)]
         quiet: bool,
@@ -181,6 +185,31 @@ enum Command {
     },
 }
 
+/// Odometry error of the simulated robot (for runs harder than the defaults).
+#[derive(clap::Args, Debug, Clone, Copy)]
+struct OdometryArgs {
+    /// Wheel-encoder noise k (m^½): each wheel's travel error has variance k²·|travel|.
+    #[arg(long, default_value_t = SimConfig::default().odometry.wheel_noise)]
+    wheel_noise: f64,
+    /// Systematic error: the left wheel's radius is off by this fraction (e.g. 0.01).
+    #[arg(long, default_value_t = SimConfig::default().odometry.left_scale_error, allow_hyphen_values = true)]
+    wheel_scale_error: f64,
+}
+
+impl OdometryArgs {
+    fn apply(self, config: &mut RunConfig) -> Result<()> {
+        if !(self.wheel_noise.is_finite() && self.wheel_noise >= 0.0) {
+            bail!("--wheel-noise must be a non-negative number, got {}", self.wheel_noise);
+        }
+        if !(self.wheel_scale_error.is_finite() && self.wheel_scale_error.abs() < 0.5) {
+            bail!("--wheel-scale-error must be a fraction between -0.5 and 0.5, got {}", self.wheel_scale_error);
+        }
+        config.sim.odometry.wheel_noise = self.wheel_noise;
+        config.sim.odometry.left_scale_error = self.wheel_scale_error;
+        Ok(())
+    }
+}
+
 fn main() -> ExitCode {
     match try_main() {
         Ok(code) => code,
@@ -219,7 +248,7 @@ fn try_main() -> Result<ExitCode> {
             println!("{hits} of {beams} beams returned; figure written to {}", out.display());
             Ok(ExitCode::SUCCESS)
         }
-        Command::Explore { world, seed, filter, out, max_time, record, quiet } => {
+        Command::Explore { world, seed, filter, out, max_time, record, odometry, quiet } => {
             let world_file = world;
             let world = World::from_file(&world_file)?;
             if !(max_time.is_finite() && max_time > 0.0) {
@@ -230,6 +259,7 @@ fn try_main() -> Result<ExitCode> {
             let mut config = RunConfig::new(seed, filter);
             config.max_time = max_time;
             config.record = record.clone();
+            odometry.apply(&mut config)?;
             let bar = progress_bar(
                 quiet,
                 max_time.ceil() as u64,
@@ -326,7 +356,8 @@ fn try_main() -> Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Batch { worlds, seeds, filter, max_time, out, quiet } => {
+        Command::Batch { worlds, seeds, filter, max_time, out, odometry, quiet } => {
+            odometry.apply(&mut RunConfig::new(0, FilterKind::Full))?;
             let seeds = parse_seeds(&seeds)?;
             let mut files = Vec::new();
             for w in &worlds {
@@ -351,6 +382,8 @@ fn try_main() -> Result<ExitCode> {
             let configure = |seed: u64, filter: FilterKind| {
                 let mut c = RunConfig::new(seed, filter);
                 c.max_time = max_time;
+                // Checked above; applying again cannot fail.
+                let _ = odometry.apply(&mut c);
                 c
             };
             let done = |row: &smartrob_explore::batch::BatchRow| {

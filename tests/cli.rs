@@ -55,6 +55,17 @@ fn check_rejects_a_bad_world_with_exit_2_and_the_place() {
 fn unknown_flag_and_missing_file_exit_2() {
     let out = smartrob().args(["explore", "--no-such-flag"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
+    let out = smartrob()
+        .arg("explore")
+        .arg(world_path("lab_simple"))
+        .args(["--wheel-noise", "nan", "--quiet"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr_of(&out).contains("--wheel-noise"), "{}", stderr_of(&out));
+    let out = smartrob().args(["batch", "worlds", "--seeds", "5..1"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(stderr_of(&out).contains("--seeds"), "{}", stderr_of(&out));
     let out = smartrob().args(["check", "/no/such/world.toml"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(stderr_of(&out).contains("/no/such/world.toml"), "{}", stderr_of(&out));

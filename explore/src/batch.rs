@@ -115,19 +115,21 @@ pub fn markdown_table(rows: &[BatchRow]) -> String {
             groups.push((r.world.clone(), r.filter));
         }
     }
-    s.push_str("\n| world | filter | runs | closed | mean precision | mean recall | mean ghosts | mean ATE (m) | NEES in band |\n|---|---|---|---|---|---|---|---|---|\n");
+    s.push_str("\n| world | filter | runs | closed | mean precision | mean recall | mean ghosts | mean ATE (m) | mean NEES | steps in NEES bounds | mean NEES in band |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
     for (world, filter) in groups {
         let g: Vec<&BatchRow> = rows.iter().filter(|r| r.world == world && r.filter == filter).collect();
         let n = g.len() as f64;
         let mean = |f: &dyn Fn(&BatchRow) -> f64| g.iter().map(|r| f(r)).sum::<f64>() / n;
         s.push_str(&format!(
-            "| {world} | {filter} | {} | {} | {:.3} | {:.3} | {:.1} | {:.3} | {}/{} |\n",
+            "| {world} | {filter} | {} | {} | {:.3} | {:.3} | {:.1} | {:.3} | {:.2} | {:.0}% | {}/{} |\n",
             g.len(),
             g.iter().filter(|r| r.ended == "all_chains_closed").count(),
             mean(&|r| r.precision),
             mean(&|r| r.recall),
             mean(&|r| r.ghosts as f64),
             mean(&|r| r.ate),
+            mean(&|r| r.nees.map_or(f64::NAN, |(m, _)| m)),
+            100.0 * mean(&|r| r.nees_inside.unwrap_or(f64::NAN)),
             g.iter().filter(|r| r.nees.is_some_and(|(_, ok)| ok)).count(),
             g.len()
         ));
