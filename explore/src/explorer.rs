@@ -444,3 +444,58 @@ impl ScanView {
         ScanView { front_clearance: front, nearest_on_side: nearest }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use smartrob_slam::filter::SlamConfig;
+
+    /// A wall 0.5 m ahead of the robot, across its whole field of view.
+    fn wall_ahead() -> Vec<Point2<f64>> {
+        (-20..=20).map(|i| Point2::new(0.5 + 0.175, f64::from(i) * 0.05)).collect()
+    }
+
+    #[test]
+    fn bump_backs_off_turns_away_and_resumes() {
+        let slam = Slam::new(SlamConfig::default());
+        let mut explorer = Explorer::new(ExplorerConfig::default());
+        let points = wall_ahead();
+        let before = explorer.step(0.0, false, &points, &slam);
+        assert_eq!(explorer.mode_name(), "following", "a wall 0.5 m ahead is joined at once");
+        assert!(before.v >= 0.0);
+        let bumped = explorer.step(0.1, true, &points, &slam);
+        assert_eq!(explorer.mode_name(), "backing off");
+        assert!(bumped.v < 0.0 && bumped.omega == 0.0, "first it reverses: {bumped:?}");
+        let turning = explorer.step(1.5, false, &points, &slam);
+        assert!(turning.v == 0.0 && turning.omega < 0.0, "then it turns away from the wall on its left: {turning:?}");
+        explorer.step(2.0, false, &points, &slam);
+        assert_eq!(explorer.mode_name(), "following", "then it resumes what it was doing");
+        assert_eq!(explorer.stats().bumps, 1);
+    }
+
+    #[test]
+    fn no_progress_for_too_long_ends_stuck() {
+        let slam = Slam::new(SlamConfig::default());
+        let config = ExplorerConfig::default();
+        let mut explorer = Explorer::new(config);
+        let points = wall_ahead();
+        let mut t = 0.0;
+        while explorer.ended().is_none() && t < 2.0 * config.stuck_time {
+            explorer.step(t, false, &points, &slam);
+            t += 0.1;
+        }
+        assert_eq!(explorer.ended(), Some(EndReason::Stuck), "the estimate never moved, so the run must end stuck");
+        assert!(t > config.stuck_time);
+    }
+
+    #[test]
+    fn end_reasons_are_the_summary_names() {
+        let names: Vec<String> =
+            [EndReason::AllChainsClosed, EndReason::NoReachableOpenEnds, EndReason::Timeout, EndReason::Stuck]
+                .iter()
+                .map(|r| serde_json::to_string(r).unwrap())
+                .collect();
+        assert_eq!(names, ["\"all_chains_closed\"", "\"no_reachable_open_ends\"", "\"timeout\"", "\"stuck\""]);
+        assert_eq!(EndReason::NoReachableOpenEnds.to_string(), "no_reachable_open_ends");
+    }
+}
