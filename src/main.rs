@@ -210,6 +210,27 @@ impl OdometryArgs {
     }
 }
 
+/// `println!` that ends the process quietly when stdout is closed (`smartrob eval … | head`)
+/// instead of panicking.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        if writeln!(std::io::stdout(), $($arg)*).is_err() {
+            std::process::exit(0);
+        }
+    }};
+}
+
+/// `print!` with the same behaviour as [`say!`].
+macro_rules! say_raw {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        if write!(std::io::stdout(), $($arg)*).is_err() {
+            std::process::exit(0);
+        }
+    }};
+}
+
 fn main() -> ExitCode {
     match try_main() {
         Ok(code) => code,
@@ -228,7 +249,7 @@ fn try_main() -> Result<ExitCode> {
     match cli.command {
         Command::Check { world } => {
             let world = World::from_file(&world)?;
-            println!("{}", world.summary());
+            say!("{}", world.summary());
             Ok(ExitCode::SUCCESS)
         }
         Command::Scan { world, x, y, heading_deg, seed, out } => {
@@ -245,7 +266,7 @@ fn try_main() -> Result<ExitCode> {
             smartrob_explore::output::write_atomic(&out, svg.as_bytes())?;
             let hits: usize = scans.scans.iter().map(|s| s.ranges.iter().filter(|r| r.is_some()).count()).sum();
             let beams: usize = scans.scans.iter().map(|s| s.ranges.len()).sum();
-            println!("{hits} of {beams} beams returned; figure written to {}", out.display());
+            say!("{hits} of {beams} beams returned; figure written to {}", out.display());
             Ok(ExitCode::SUCCESS)
         }
         Command::Explore { world, seed, filter, out, max_time, record, odometry, quiet } => {
@@ -277,7 +298,7 @@ fn try_main() -> Result<ExitCode> {
             bar.finish_and_clear();
             let files = result.write(&world, &out)?;
             let m = &result.verdict.map;
-            println!(
+            say!(
                 "{}: {} EKF, seed {}: ended {} after {:.0} s simulated ({:.1} m) in {:.1} s ({:.0}× real time)",
                 world.name,
                 filter,
@@ -288,7 +309,7 @@ fn try_main() -> Result<ExitCode> {
                 result.wall_time,
                 result.sim_time / result.wall_time.max(1e-9)
             );
-            println!(
+            say!(
                 "map: {} lines, precision {:.3}, recall {:.3}, {} ghost segments, line error mean {:.2}° / {:.3} m",
                 result.lines.len(),
                 m.precision,
@@ -297,7 +318,7 @@ fn try_main() -> Result<ExitCode> {
                 m.mean_alpha_error_deg,
                 m.mean_r_error
             );
-            println!(
+            say!(
                 "pose: ATE RMSE {}, mean NEES {}",
                 result.verdict.ate_rmse.map_or("n/a".into(), |a| format!("{a:.3} m")),
                 result.verdict.nees.map_or("n/a".into(), |n| format!(
@@ -308,9 +329,9 @@ fn try_main() -> Result<ExitCode> {
                     if n.consistent { "consistent" } else { "outside" }
                 ))
             );
-            println!("outputs written to {}/ ({})", out.display(), file_names(&files));
+            say!("outputs written to {}/ ({})", out.display(), file_names(&files));
             if let Some(record) = record {
-                println!("sensor stream recorded to {}", record.display());
+                say!("sensor stream recorded to {}", record.display());
             }
             Ok(if result.ended == EndReason::AllChainsClosed { ExitCode::SUCCESS } else { ExitCode::from(1) })
         }
@@ -339,7 +360,7 @@ fn try_main() -> Result<ExitCode> {
             let cov_path = run_dir.join("covariance.txt");
             let covariances = if cov_path.exists() { parse_covariances(&cov_path)? } else { Vec::new() };
             let v = verdict(&world, Pose2::new(m2w[0], m2w[1], m2w[2]), &segments, &trajectory, &covariances, &truth);
-            println!(
+            say!(
                 "{}",
                 serde_json::to_string_pretty(&serde_json::json!({
                     "precision": v.map.precision,
@@ -352,7 +373,7 @@ fn try_main() -> Result<ExitCode> {
                 }))?
             );
             for e in &v.map.edges {
-                println!("{e}");
+                say!("{e}");
             }
             Ok(ExitCode::SUCCESS)
         }
@@ -393,7 +414,7 @@ fn try_main() -> Result<ExitCode> {
             };
             let rows = run_batch(&worlds, &seeds, &filters, &configure, &done)?;
             let table = markdown_table(&rows);
-            print!("{table}");
+            say_raw!("{table}");
             if let Some(out) = out {
                 smartrob_explore::output::write_atomic(&out, table.as_bytes())?;
                 eprintln!("table written to {}", out.display());
@@ -453,7 +474,7 @@ fn try_main() -> Result<ExitCode> {
             })?;
             bar.finish_and_clear();
             let files = run.write(&out)?;
-            println!(
+            say!(
                 "{}: {} EKF over {} scans in {:.1} s ({:.0} scans/s): {} lines{}",
                 log.display(),
                 filter,
@@ -467,7 +488,7 @@ fn try_main() -> Result<ExitCode> {
                     String::new()
                 }
             );
-            println!("outputs written to {}/ ({})", out.display(), file_names(&files));
+            say!("outputs written to {}/ ({})", out.display(), file_names(&files));
             Ok(ExitCode::SUCCESS)
         }
         Command::Relations { run_dir, relations: relations_file, odometry } => {
@@ -479,7 +500,7 @@ fn try_main() -> Result<ExitCode> {
             let trajectory = read_tum(&tum)?;
             let rels = relations::read_relations(&relations_file)?;
             let report = relations::relation_errors(&trajectory, &rels);
-            println!("{}: {report}", tum.display());
+            say!("{}: {report}", tum.display());
             Ok(ExitCode::SUCCESS)
         }
     }
