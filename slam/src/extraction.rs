@@ -172,7 +172,16 @@ pub struct Extractor {
     min_corner_sine: f64,
     /// Some scan of the current set has σ_θ > 0 (points carry a tangential variance).
     bearing_noise: bool,
+    /// Breakpoint geometry of beam pairs of two different scanners met so far (the same few
+    /// pairs every call: where the scanners' sweeps meet), valid while the geometry is.
+    pair_cache: Vec<(BeamPair, Option<(f64, f64)>)>,
 }
+
+/// (scan, beam) of two points of different scans, consecutive in the merged order.
+type BeamPair = (u16, u32, u16, u32);
+
+/// Most beam pairs [`Extractor`] remembers the breakpoint geometry of.
+const MAX_CACHED_PAIRS: usize = 16;
 
 impl Default for Extractor {
     fn default() -> Self {
@@ -228,6 +237,7 @@ impl Extractor {
             kept: Vec::new(),
             bearing_noise: false,
             min_corner_sine,
+            pair_cache: Vec::new(),
         }
     }
 
@@ -284,7 +294,9 @@ impl Extractor {
     /// Step 1: valid readings to robot-frame points (per scan, in sweep order, each with the
     /// same-scan breakpoint test against the previous valid reading), and their merged order.
     fn collect_points(&mut self, scans: &ScanSet) {
-        self.geometry.update(scans, self.config.breakpoint_lambda);
+        if self.geometry.update(scans, self.config.breakpoint_lambda) {
+            self.pair_cache.clear();
+        }
         self.noise.clear();
         self.raw.clear();
         self.keys.clear();
@@ -377,48 +389,72 @@ impl Extractor {
         self.breaks.clear();
         self.breaks.resize(n, true);
         let mut breaks = std::mem::take(&mut self.breaks);
+        let mut cache = std::mem::take(&mut self.pair_cache);
         let raw = &self.raw;
         for (flag, window) in breaks[1..].iter_mut().zip(self.order.windows(2)) {
             let (a, b) = (window[0] as usize, window[1] as usize);
             let (pa, pb) = (&raw[a], &raw[b]);
-            *flag = if b == a + 1 && pa.scan == pb.scan { pb.break_before } else { self.is_break(pa, pb) };
+            *flag = if b == a + 1 && pa.scan == pb.scan { pb.break_before } else { self.is_break(pa, pb, &mut cache) };
         }
         if cyclic {
-            breaks[0] = self.is_break(&raw[self.order[n - 1] as usize], &raw[self.order[0] as usize]);
+            breaks[0] = self.is_break(&raw[self.order[n - 1] as usize], &raw[self.order[0] as usize], &mut cache);
         }
         self.breaks = breaks;
+        self.pair_cache = cache;
     }
 
     /// Borges & Aldon (2004) adaptive breakpoint test between consecutive points `a` → `b`.
     #[cold]
     #[inline(never)]
-    fn is_break(&self, a: &ScanPoint, b: &ScanPoint) -> bool {
+    fn is_break(&self, a: &ScanPoint, b: &ScanPoint, cache: &mut Vec<(BeamPair, Option<(f64, f64)>)>) -> bool {
         let (dx, dy) = (b.x - a.x, b.y - a.y);
         let dist2 = dx * dx + dy * dy;
         let geometry = &self.geometry.scans[a.scan as usize];
-        let lambda = self.config.breakpoint_lambda;
         let (factor, baseline) = if a.scan == b.scan {
             match geometry.break_factor.get(geometry.beam_gap(a.beam, b.beam)) {
                 Some(&f) => (f, 0.0),
                 None => return true,
             }
         } else {
-            // Different scanners: Δφ is the angle between the two beam directions, and the
-            // baseline between the sensors (across a's beam) adds what a surface inclined at λ
-            // to the beams stretches it to, baseline / sin λ. Where the front and rear LMS200
-            // meet at ±90° the beams are parallel and 0.24 m apart.
-            let dphi = (a.ux * b.uy - a.uy * b.ux).abs().atan2(a.ux * b.ux + a.uy * b.uy);
-            if dphi >= lambda {
-                return true;
+            // The factors depend on the two beams only (cached with the scanners' geometry).
+            let pair = (a.scan, a.beam, b.scan, b.beam);
+            let factors = match cache.iter().find(|(key, _)| *key == pair) {
+                Some(&(_, factors)) => factors,
+                None => {
+                    let factors = self.pair_factors(a, b);
+                    if cache.len() >= MAX_CACHED_PAIRS {
+                        cache.clear();
+                    }
+                    cache.push((pair, factors));
+                    factors
+                }
+            };
+            match factors {
+                Some(f) => f,
+                None => return true,
             }
-            let (ox, oy) = geometry.origin;
-            let (px, py) = self.geometry.scans[b.scan as usize].origin;
-            let across = ((px - ox) * a.uy - (py - oy) * a.ux).abs();
-            (dphi.sin() / (lambda - dphi).sin(), across / lambda.sin())
         };
         let sigma = self.noise[a.scan as usize].sigma_range.max(self.noise[b.scan as usize].sigma_range);
         let d_max = a.range * factor + baseline + self.config.breakpoint_sigma_factor * sigma;
         dist2 > d_max * d_max
+    }
+
+    /// Borges & Aldon factors (range factor, baseline term) between points `a` → `b` of two
+    /// different scanners; `None` when their beams are λ or more apart (always a breakpoint).
+    /// Δφ is the angle between the two beam directions, and the baseline between the sensors
+    /// (across a's beam) adds what a surface inclined at λ to the beams stretches it to,
+    /// baseline / sin λ. Where the front and rear LMS200 meet at ±90° the beams are parallel
+    /// and 0.24 m apart.
+    fn pair_factors(&self, a: &ScanPoint, b: &ScanPoint) -> Option<(f64, f64)> {
+        let lambda = self.config.breakpoint_lambda;
+        let dphi = (a.ux * b.uy - a.uy * b.ux).abs().atan2(a.ux * b.ux + a.uy * b.uy);
+        if dphi >= lambda {
+            return None;
+        }
+        let (ox, oy) = self.geometry.scans[a.scan as usize].origin;
+        let (px, py) = self.geometry.scans[b.scan as usize].origin;
+        let across = ((px - ox) * a.uy - (py - oy) * a.ux).abs();
+        Some((dphi.sin() / (lambda - dphi).sin(), across / lambda.sin()))
     }
 
     /// A cyclic sequence without any breakpoint (a room seen whole, nothing in the way): cut it

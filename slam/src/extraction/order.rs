@@ -105,8 +105,9 @@ pub(crate) struct SetGeometry {
 }
 
 impl SetGeometry {
-    /// Brings the cache up to date with `set`; cheap when nothing changed.
-    pub fn update(&mut self, set: &ScanSet, lambda: f64) {
+    /// Brings the cache up to date with `set`; cheap when nothing changed. True when something
+    /// changed.
+    pub fn update(&mut self, set: &ScanSet, lambda: f64) -> bool {
         let mut changed = self.scans.len() != set.scans.len();
         self.scans.resize_with(set.scans.len(), ScanGeometry::default);
         for (geometry, scan) in self.scans.iter_mut().zip(&set.scans) {
@@ -118,6 +119,7 @@ impl SetGeometry {
         if changed {
             self.update_coverage(set);
         }
+        changed
     }
 
     fn update_coverage(&mut self, set: &ScanSet) {
