@@ -140,6 +140,20 @@ const MERGE_MAX_SINE: f64 = 0.2;
 /// Most points [`Extractor`] trims from each end of a segment as outliers.
 const MAX_TRIM: usize = 2;
 
+/// Placeholder for buffer slots about to be written.
+const UNSET_POINT: ScanPoint = ScanPoint {
+    x: 0.0,
+    y: 0.0,
+    ux: 0.0,
+    uy: 0.0,
+    range: 0.0,
+    var_radial: 0.0,
+    var_tangential: 0.0,
+    beam: 0,
+    scan: 0,
+    break_before: false,
+};
+
 /// Per-scan noise, looked up by [`ScanPoint::scan`].
 #[derive(Debug, Clone, Copy, Default)]
 struct ScanNoise {
@@ -320,7 +334,12 @@ impl Extractor {
             let run_start = self.raw.len();
             // The previous valid reading of this scan: (x, y, range, beam).
             let mut previous: Option<(f64, f64, f64, usize)> = None;
-            let (raw, keys) = (&mut self.raw, &mut self.keys);
+            // Written by index into pre-sized buffers (no length update per point), truncated to
+            // the points kept after the sweep.
+            self.raw.resize(run_start + scan.ranges.len(), UNSET_POINT);
+            self.keys.resize(run_start + scan.ranges.len(), 0.0);
+            let mut count = run_start;
+            let (raw, keys) = (&mut self.raw[..], &mut self.keys[..]);
             let mut push = |beam: usize, reading: Option<f64>, (c, s): (f64, f64), key: f64| {
                 let Some(range) = reading else { return };
                 // NaN fails both comparisons; ±inf fails one of them.
@@ -336,7 +355,7 @@ impl Extractor {
                     })
                 });
                 previous = Some((x, y, range, beam));
-                raw.push(ScanPoint {
+                raw[count] = ScanPoint {
                     x,
                     y,
                     ux: c,
@@ -347,8 +366,9 @@ impl Extractor {
                     beam: beam as u32,
                     scan: index as u16,
                     break_before,
-                });
-                keys.push(key);
+                };
+                keys[count] = key;
+                count += 1;
             };
             // Zipped slices: no bounds checks per beam; reversed for a clockwise sweep.
             let beams = scan.ranges.iter().zip(&geometry.directions).zip(&geometry.keys).enumerate();
@@ -361,6 +381,8 @@ impl Extractor {
                     push(beam, reading, direction, key);
                 }
             }
+            self.raw.truncate(count);
+            self.keys.truncate(count);
             push_runs(&self.keys, run_start, self.raw.len(), &mut self.runs);
         }
         merge_runs(&self.raw, &self.keys, &mut self.runs, &mut self.order);
