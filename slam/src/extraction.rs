@@ -294,13 +294,17 @@ impl Extractor {
             self.gather_points(first_break);
             self.breaks.rotate_left(first_break);
             self.breaks[0] = true;
+            // Clustering does not read the flags: iterate over them without bounds checks.
+            let breaks = std::mem::take(&mut self.breaks);
             let mut start = 0;
-            for i in 1..=n {
-                if i == n || self.breaks[i] {
+            for (i, &flag) in breaks.iter().enumerate().skip(1) {
+                if flag {
                     self.process_cluster(start, i, None);
                     start = i;
                 }
             }
+            self.process_cluster(start, n, None);
+            self.breaks = breaks;
         }
         self.write_output(cyclic, out);
     }
