@@ -244,8 +244,9 @@ pub(crate) fn merge_runs(points: &[ScanPoint], keys: &[f64], runs: &mut [(usize,
 /// drop of more than half a turn (the sweep crossing the seam), appending them to `runs`.
 pub(crate) fn push_runs(keys: &[f64], start: usize, end: usize, runs: &mut Vec<(usize, usize)>) {
     let mut run_start = start;
-    for i in start + 1..end {
-        if keys[i] < keys[i - 1] - 2.0 {
+    for (offset, pair) in keys[start..end].windows(2).enumerate() {
+        if pair[1] < pair[0] - 2.0 {
+            let i = start + offset + 1;
             runs.push((run_start, i));
             run_start = i;
         }
