@@ -228,12 +228,16 @@ pub(crate) fn merge_runs(points: &[ScanPoint], keys: &[f64], runs: &mut [(usize,
         let (mut start, end) = runs[j];
         let from = start;
         start += 1;
-        while start < end
-            && (keys[start] < limit - KEY_TIE
-                || (keys[start] <= limit + KEY_TIE
-                    && runs.iter().enumerate().all(|(k, &(s, e))| k == j || s >= e || before(points, keys, start, s))))
-        {
-            start += 1;
+        loop {
+            start += keys[start..end].iter().take_while(|&&key| key < limit - KEY_TIE).count();
+            if start < end
+                && keys[start] <= limit + KEY_TIE
+                && runs.iter().enumerate().all(|(k, &(s, e))| k == j || s >= e || before(points, keys, start, s))
+            {
+                start += 1;
+            } else {
+                break;
+            }
         }
         order.extend(from as u32..start as u32);
         runs[j].0 = start;
