@@ -398,7 +398,14 @@ impl Extractor {
         let (head, tail) = self.order.split_at(start);
         let raw = &self.raw;
         for part in [tail, head] {
-            self.points.extend(part.iter().map(|&i| raw[i as usize]));
+            // Copy stretches of consecutive indices (a scan's sweep) as slices.
+            let mut rest = part;
+            while let Some(&first) = rest.first() {
+                let len = 1 + rest.windows(2).take_while(|w| w[1] == w[0] + 1).count();
+                let from = first as usize;
+                self.points.extend_from_slice(&raw[from..from + len]);
+                rest = &rest[len..];
+            }
         }
     }
 
