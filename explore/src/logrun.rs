@@ -46,35 +46,58 @@ pub struct LogRunConfig {
     pub observation_sigma_floor: [f64; 2],
     /// Extracted segments with fewer supporting points are not given to the filter.
     pub min_observation_points: usize,
+    /// Seconds by which the odometry pose of a scan is ahead of the scan: the pose used is
+    /// moved back by this along the last odometry increment (linear interpolation).
+    pub odometry_latency: f64,
+    /// Gain of the odometry self-calibration (0 disables it): the heading corrections of the
+    /// updates are regressed, by normalised least mean squares, on the path driven and the angle
+    /// turned since the previous update, and the systematic heading error so learnt
+    /// (rad per metre, rad per radian) is added to every later increment.
+    pub odometry_calibration_gain: f64,
 }
 
 /// The odometry error model of [`LogRunConfig::default`], applied to the odometry between two
-/// filter updates. Measured on the relations of the three benchmark logs (odometry increment
-/// against the true relation, pairs of scans about 0.3 m apart): the heading error is about
-/// 0.02–0.06 rad per 0.3 m with a systematic part (Intel's odometry turns −0.063 rad per metre
-/// driven), the along-track error reaches 16 % of the distance (ACES) and in-place turns err by
-/// 5–10 %. The model is set above these so that the filter's gates hold the truth.
+/// filter updates. Measured on the relations of the three benchmark logs (odometry against the
+/// true relation, scans about 0.3 m apart): the heading errs by 0.01–0.06 rad per 0.3 m, with
+/// a systematic part in Intel (its odometry turns −0.063 rad per metre driven), the position by
+/// 1–5 cm per 0.3 m, in-place turns by 3–10 %. Larger values let the gates accept more wrong
+/// pairings in clutter; smaller ones make the filter lose the walls after a turn.
 pub const REAL_LOG_ODOMETRY_NOISE: OdometryNoiseModel = OdometryNoiseModel {
-    sigma_per_metre: 0.1,
-    sigma_turn_per_metre: 0.2,
-    sigma_per_radian: 0.3,
+    sigma_per_metre: 0.05,
+    sigma_turn_per_metre: 0.15,
+    sigma_per_radian: 0.1,
     sigma_floor: [1e-3, 1e-3, 2e-3],
 };
 
 impl Default for LogRunConfig {
-    /// Settings suited to the real logs of `../shared/data` (Intel, ACES, Freiburg 079): the
-    /// reader's defaults with [`REAL_LOG_ODOMETRY_NOISE`], the default extraction and SLAM
-    /// settings, an update every 0.2 m or 0.1 rad (5.7°).
+    /// Settings suited to the real logs of `../shared/data` (Intel, ACES, Freiburg 079), chosen
+    /// by a search over these parameters on the three logs' relation errors (see the README for
+    /// how sensitive the result is):
+    /// - the reader's defaults with [`REAL_LOG_ODOMETRY_NOISE`];
+    /// - extraction: segments of at least 0.5 m (and 5 points): shorter pieces in these
+    ///   buildings are mostly clutter (chairs, shelves, doors ajar);
+    /// - SLAM: new lines only from segments of at least 0.6 m, the default gates, recovery from
+    ///   odometry failures with σ = 0.2 m, 0.2 m, 20° (fr079's odometry slips by up to 1 m
+    ///   within a second);
+    /// - an update every 0.25 m or 0.05 rad (2.9°);
+    /// - 1 cm added to every segment's σ_r (walls are not flat to the beam noise).
     fn default() -> Self {
         LogRunConfig {
             log: LogOptions { odometry_noise: REAL_LOG_ODOMETRY_NOISE, ..LogOptions::default() },
-            extraction: ExtractionConfig::default(),
-            slam: SlamConfig::default(),
+            extraction: ExtractionConfig { min_length: 0.5, min_points: 5, ..ExtractionConfig::default() },
+            slam: SlamConfig {
+                min_new_line_length: 0.6,
+                gate_probability: 0.99,
+                recovery_sigma: Some([0.2, 0.2, 20f64.to_radians()]),
+                ..SlamConfig::default()
+            },
             max_scans: None,
-            update_distance: 0.2,
-            update_angle: 0.1,
-            observation_sigma_floor: [0.0, 0.0],
+            update_distance: 0.25,
+            update_angle: 0.05,
+            observation_sigma_floor: [0.0, 0.01],
             min_observation_points: 0,
+            odometry_latency: 0.0,
+            odometry_calibration_gain: 0.0,
         }
     }
 }
@@ -108,6 +131,9 @@ pub struct LogRun {
     pub wall_time: f64,
     /// One entry per filter update.
     pub steps: Vec<LogStep>,
+    /// The learnt systematic heading error of the odometry at the end (rad per metre, rad per
+    /// radian; see [`LogRunConfig::odometry_calibration_gain`]).
+    pub odometry_calibration: [f64; 2],
 }
 
 /// What one filter update of a log run did.
@@ -163,6 +189,7 @@ pub fn run_log(path: &Path, config: &LogRunConfig, progress: &mut dyn FnMut(usiz
         skipped_lines: 0,
         wall_time: 0.0,
         steps: Vec::new(),
+        odometry_calibration: [0.0; 2],
     };
     // Settled at the first frame, once the header's PARAM lines are read.
     let mut state: Option<(Extractor, Slam, bool)> = None;
@@ -171,6 +198,14 @@ pub fn run_log(path: &Path, config: &LogRunConfig, progress: &mut dyn FnMut(usiz
     // Odometry since the last update, compounded, with the compounded per-frame covariances.
     let mut pending = Pose2::IDENTITY;
     let mut pending_cov = Matrix3::zeros();
+    // Latency compensation: the previous frame's time and the step from its shifted odometry
+    // pose to its raw one.
+    let mut last_time: Option<f64> = None;
+    let mut remainder = Pose2::IDENTITY;
+    // Odometry self-calibration: heading rad per metre driven, rad per rad turned; and the path
+    // and signed turn since the last update.
+    let mut calibration = [0.0f64; 2];
+    let (mut pending_path, mut pending_turn) = (0.0f64, 0.0f64);
     let mut n = 0usize;
     while let Some(record) = reader.next() {
         let record = record?;
@@ -184,10 +219,32 @@ pub fn run_log(path: &Path, config: &LogRunConfig, progress: &mut dyn FnMut(usiz
         });
         let frame = &record.frame;
         let odo = &frame.odometry;
-        if odo.delta.is_finite() && odo.covariance.iter().all(|v| v.is_finite()) {
-            let (j1, j2) = pending.compose_jacobians(odo.delta);
+        let mut delta = odo.delta;
+        if !*recorded && config.odometry_latency != 0.0 {
+            // The odometry pose at the scan's time: τ back along the last increment.
+            let dt = frame.timestamp - last_time.unwrap_or(frame.timestamp);
+            let shifted = if dt > 0.02 && delta.is_finite() {
+                let f = (1.0 - config.odometry_latency / dt).clamp(-1.0, 2.0);
+                Pose2::new(delta.x * f, delta.y * f, delta.phi * f)
+            } else {
+                delta
+            };
+            // pose'_k = pose_{k-1} ⊕ s_k, so ⊖pose'_{k-1} ⊕ pose'_k = r_{k-1} ⊕ s_k with
+            // r_k = ⊖s_k ⊕ δ_k (from the shifted pose to the raw one).
+            delta = remainder.compose(shifted);
+            remainder = shifted.inverse().compose(odo.delta);
+        }
+        last_time = Some(frame.timestamp);
+        if !*recorded && delta.is_finite() {
+            let path = delta.x.hypot(delta.y);
+            pending_path += path;
+            pending_turn += delta.phi;
+            delta.phi += calibration[0] * path + calibration[1] * delta.phi;
+        }
+        if delta.is_finite() && odo.covariance.iter().all(|v| v.is_finite()) {
+            let (j1, j2) = pending.compose_jacobians(delta);
             pending_cov = j1 * pending_cov * j1.transpose() + j2 * odo.covariance * j2.transpose();
-            pending = pending.compose(odo.delta);
+            pending = pending.compose(delta);
         }
         let due = *recorded
             || n == 0
@@ -213,6 +270,20 @@ pub fn run_log(path: &Path, config: &LogRunConfig, progress: &mut dyn FnMut(usiz
             }
             let report = slam.update(&extraction);
             let pose = slam.pose();
+            let correction = predicted.between(pose);
+            // Self-calibration of the odometry's heading (normalised LMS): the heading
+            // correction of the update against the path and turn since the last one.
+            let gain = config.odometry_calibration_gain;
+            if gain > 0.0 && !report.recovered && correction.phi.abs() < CALIBRATION_MAX_CORRECTION {
+                let x = [pending_path, pending_turn];
+                let norm = x[0] * x[0] + x[1] * x[1];
+                if norm > 0.01 {
+                    calibration[0] += gain * correction.phi * x[0] / norm;
+                    calibration[1] += gain * correction.phi * x[1] / norm;
+                }
+            }
+            pending_path = 0.0;
+            pending_turn = 0.0;
             run.steps.push(LogStep {
                 scan: n,
                 timestamp: t,
@@ -220,7 +291,7 @@ pub fn run_log(path: &Path, config: &LogRunConfig, progress: &mut dyn FnMut(usiz
                 matched: report.num_matched(),
                 created: report.new_lines.len(),
                 recovered: report.recovered,
-                correction: predicted.between(pose),
+                correction,
                 lines: slam.num_lines(),
             });
             if run.steps.len() % POINT_EVERY == 1 {
@@ -254,6 +325,7 @@ pub fn run_log(path: &Path, config: &LogRunConfig, progress: &mut dyn FnMut(usiz
         run.chains = slam.chains();
         run.final_pose = (slam.pose(), slam.pose_covariance());
     }
+    run.odometry_calibration = calibration;
     run.wall_time = clock.elapsed().as_secs_f64();
     Ok(run)
 }
@@ -261,43 +333,55 @@ pub fn run_log(path: &Path, config: &LogRunConfig, progress: &mut dyn FnMut(usiz
 /// The `PARAM` that marks a log recorded by smartrob.
 const RECORDED_PARAM: &str = "smartrob_log_version";
 
+/// Updates that correct the heading by more than this (radians) do not feed the odometry
+/// self-calibration: an association failure, not the odometry's systematic error.
+const CALIBRATION_MAX_CORRECTION: f64 = 0.05;
+
 /// The figure's scan points come from every this many updates.
 const POINT_EVERY: usize = 3;
 
-/// Drops the segments with too few points (renumbering corners and point labels) and adds the
-/// model-error floor to the covariance of the others.
+/// Drops the segments with too few points and adds the model-error floor to the covariance of
+/// the others.
 fn condition(extraction: &mut Extraction, config: &LogRunConfig) {
     let [sa, sr] = config.observation_sigma_floor;
     let floor = Matrix2::new(sa * sa, 0.0, 0.0, sr * sr);
     let keep: Vec<bool> = extraction.segments.iter().map(|s| s.num_points >= config.min_observation_points).collect();
-    if keep.iter().any(|k| !k) {
-        let mut renumber = vec![None; keep.len()];
-        let mut next = 0;
-        for (i, &k) in keep.iter().enumerate() {
-            if k {
-                renumber[i] = Some(next);
-                next += 1;
-            }
+    retain_segments(extraction, &keep);
+    for s in &mut extraction.segments {
+        s.covariance += floor;
+    }
+}
+
+/// Keeps the segments whose `keep` entry is true, renumbering the corners and point labels.
+fn retain_segments(extraction: &mut Extraction, keep: &[bool]) {
+    if keep.iter().all(|&k| k) {
+        return;
+    }
+    let mut renumber = vec![None; keep.len()];
+    let mut next = 0;
+    for (i, &k) in keep.iter().enumerate() {
+        if k {
+            renumber[i] = Some(next);
+            next += 1;
         }
-        let mut i = 0;
-        extraction.segments.retain(|_| {
-            i += 1;
-            keep[i - 1]
-        });
-        extraction.corners.retain_mut(|c| match (renumber[c.first], renumber[c.second]) {
+    }
+    let mut i = 0;
+    extraction.segments.retain(|_| {
+        i += 1;
+        keep.get(i - 1).copied().unwrap_or(true)
+    });
+    extraction.corners.retain_mut(|c| {
+        match (renumber.get(c.first).copied().flatten(), renumber.get(c.second).copied().flatten()) {
             (Some(a), Some(b)) => {
                 c.first = a;
                 c.second = b;
                 true
             }
             _ => false,
-        });
-        for label in &mut extraction.point_segment {
-            *label = label.and_then(|s| renumber[s]);
         }
-    }
-    for s in &mut extraction.segments {
-        s.covariance += floor;
+    });
+    for label in &mut extraction.point_segment {
+        *label = label.and_then(|s| renumber.get(s).copied().flatten());
     }
 }
 
@@ -320,7 +404,13 @@ impl LogRun {
             true_path: self.ground_truth.iter().map(|(_, p)| Point2::new(p.x, p.y)).collect(),
             points: self.points.clone(),
             final_pose: Some((pose, cov.fixed_view::<2, 2>(0, 0).into_owned())),
-            notes: vec![format!("{} lines, {} malformed lines skipped", self.lines.len(), self.skipped_lines)],
+            notes: vec![format!(
+                "{} lines, {} filter updates ({} recoveries), {} malformed lines skipped",
+                self.lines.len(),
+                self.steps.len(),
+                self.steps.iter().filter(|s| s.recovered).count(),
+                self.skipped_lines
+            )],
             ..MapFigure::default()
         }
     }
