@@ -468,3 +468,130 @@ impl LogRun {
         Ok(written)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use smartrob_slam::features::{Corner, LineObservation};
+    use smartrob_slam::geometry::Line;
+    use std::fmt::Write as _;
+
+    /// A CARMEN log of a robot in a straight corridor (walls y = ±1.5 m in the true frame)
+    /// whose true pose at scan k is `truth(k)` and whose odometry reads `odometry(k)`.
+    fn corridor_log(
+        name: &str,
+        scans: usize,
+        truth: &dyn Fn(usize) -> Pose2,
+        odometry: &dyn Fn(usize) -> Pose2,
+    ) -> PathBuf {
+        let mut text = String::from("# synthetic corridor\n");
+        for k in 0..scans {
+            let pose = truth(k);
+            let ranges: Vec<String> = (0..180)
+                .map(|i| {
+                    let bearing = pose.phi + (i as f64 - 90.0).to_radians();
+                    let s = bearing.sin();
+                    let wall = if s > 0.0 { 1.5 - pose.y } else { -1.5 - pose.y };
+                    let r = if s.abs() > 1e-6 { wall / s } else { f64::INFINITY };
+                    if r.is_finite() && r > 0.0 && r < 20.0 {
+                        format!("{r:.4}")
+                    } else {
+                        "81.83".to_string()
+                    }
+                })
+                .collect();
+            let odo = odometry(k);
+            let t = 100.0 + 0.2 * k as f64;
+            let (x, y, phi) = (odo.x, odo.y, odo.phi);
+            writeln!(text, "FLASER 180 {} {x} {y} {phi} {x} {y} {phi} {t} host {t}", ranges.join(" ")).unwrap();
+        }
+        let dir = std::env::temp_dir().join(format!("smartrob-logrun-tests-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        path
+    }
+
+    fn straight(k: usize) -> Pose2 {
+        Pose2::new(0.05 * k as f64, 0.0, 0.0)
+    }
+
+    #[test]
+    fn updates_follow_the_motion_and_scans_between_follow_odometry() {
+        let path = corridor_log("straight.clf", 41, &straight, &straight);
+        let config = LogRunConfig::default();
+        let run = run_log(&path, &config, &mut |_| {}).unwrap();
+        assert_eq!(run.trajectory.len(), 41);
+        // 2 m at one update per 0.25 m, plus the first scan.
+        assert_eq!(run.steps.len(), 9, "{:?}", run.steps.iter().map(|s| s.scan).collect::<Vec<_>>());
+        assert!(run.steps.windows(2).all(|w| w[1].scan - w[0].scan == 5));
+        assert!(run.lines.len() >= 2, "both walls mapped: {}", run.lines.len());
+        for (k, (_, pose)) in run.trajectory.iter().enumerate() {
+            let err = straight(k).between(*pose);
+            assert!(err.x.hypot(err.y) < 1e-3 && err.phi.abs() < 1e-4, "scan {k}: {err:?}");
+        }
+    }
+
+    #[test]
+    fn latency_moves_the_odometry_back_along_the_motion() {
+        let path = corridor_log("latency.clf", 30, &straight, &straight);
+        let config = LogRunConfig { odometry_latency: 0.04, ..LogRunConfig::default() };
+        let run = run_log(&path, &config, &mut |_| {}).unwrap();
+        // 0.25 m/s × 0.04 s = 1 cm behind the raw odometry from the second scan on; the walls
+        // do not see along the corridor, so the estimate keeps it.
+        for (k, (_, pose)) in run.trajectory.iter().enumerate().skip(1) {
+            let expected = 0.05 * k as f64 - 0.01;
+            assert!((pose.x - expected).abs() < 1e-3, "scan {k}: x {} expected {expected}", pose.x);
+        }
+    }
+
+    #[test]
+    fn self_calibration_learns_a_heading_drift_of_the_odometry() {
+        // The odometry turns by −0.05 rad per metre driven; the robot drives straight.
+        let drift = -0.05;
+        let odometry = |k: usize| {
+            let mut pose = Pose2::IDENTITY;
+            for _ in 0..k {
+                let step = Pose2::new(0.05, 0.0, drift * 0.05);
+                pose = pose.compose(step);
+            }
+            pose
+        };
+        let path = corridor_log("drift.clf", 400, &straight, &odometry);
+        let config = LogRunConfig { odometry_calibration_gain: 0.05, ..LogRunConfig::default() };
+        let run = run_log(&path, &config, &mut |_| {}).unwrap();
+        let learnt = run.odometry_calibration[0];
+        assert!((learnt + drift).abs() < 0.3 * drift.abs(), "learnt {learnt} rad/m, drift {drift} rad/m");
+        let off = LogRunConfig { odometry_calibration_gain: 0.0, ..LogRunConfig::default() };
+        assert_eq!(run_log(&path, &off, &mut |_| {}).unwrap().odometry_calibration, [0.0, 0.0]);
+    }
+
+    #[test]
+    fn retained_segments_renumber_corners_and_point_labels() {
+        let seg = |n: usize| LineObservation {
+            line: Line::new(0.0, 1.0),
+            covariance: Matrix2::identity() * 1e-4,
+            endpoints: [Point2::new(1.0, 0.0), Point2::new(1.0, 1.0)],
+            num_points: n,
+        };
+        let corner = |first, second| Corner { first, second, point: Point2::origin() };
+        let mut extraction = Extraction {
+            segments: vec![seg(10), seg(3), seg(12)],
+            corners: vec![corner(0, 1), corner(1, 2), corner(2, 0)],
+            points: vec![Point2::origin(); 4],
+            point_segment: vec![Some(0), Some(1), Some(2), None],
+        };
+        let config = LogRunConfig {
+            min_observation_points: 5,
+            observation_sigma_floor: [0.01, 0.02],
+            ..LogRunConfig::default()
+        };
+        condition(&mut extraction, &config);
+        assert_eq!(extraction.segments.iter().map(|s| s.num_points).collect::<Vec<_>>(), vec![10, 12]);
+        assert_eq!(extraction.corners.len(), 1);
+        assert_eq!((extraction.corners[0].first, extraction.corners[0].second), (1, 0));
+        assert_eq!(extraction.point_segment, vec![Some(0), None, Some(1), None]);
+        let c = extraction.segments[0].covariance;
+        assert!((c[(0, 0)] - (1e-4 + 1e-4)).abs() < 1e-15 && (c[(1, 1)] - (1e-4 + 4e-4)).abs() < 1e-15);
+    }
+}
