@@ -10,7 +10,7 @@
 //! model is applied to that increment, so that its parameters mean "σ per metre (per radian)
 //! between two updates", whatever the scan rate of the log.
 
-use crate::output::{covariance_string, tum_string, write_atomic, MapFile, OutputError};
+use crate::output::{covariance_string, tum_string, write_files, MapFile, OutputError};
 use crate::render::MapFigure;
 use nalgebra::{Matrix2, Matrix3, Point2};
 use smartrob_slam::chain::Chain;
@@ -439,7 +439,6 @@ impl LogRun {
     /// # Errors
     /// Any I/O error, naming the file.
     pub fn write(&self, dir: &Path) -> Result<Vec<PathBuf>, OutputError> {
-        std::fs::create_dir_all(dir).map_err(|source| OutputError::Io { path: dir.to_path_buf(), source })?;
         let map = MapFile::new(
             self.config.slam.filter,
             None,
@@ -459,13 +458,7 @@ impl LogRun {
         if !self.ground_truth.is_empty() {
             files.push(("ground_truth.tum", tum_string(&self.ground_truth)));
         }
-        let mut written = Vec::new();
-        for (name, text) in files {
-            let path = dir.join(name);
-            write_atomic(&path, text.as_bytes())?;
-            written.push(path);
-        }
-        Ok(written)
+        write_files(dir, &files)
     }
 }
 

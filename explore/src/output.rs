@@ -62,6 +62,22 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
     std::fs::rename(&tmp, path).map_err(io)
 }
 
+/// Creates `dir` and writes each `(file name, contents)` into it atomically; returns the paths
+/// written, in order.
+///
+/// # Errors
+/// Any I/O error, naming the file or folder.
+pub fn write_files(dir: &Path, files: &[(&str, String)]) -> Result<Vec<PathBuf>, OutputError> {
+    std::fs::create_dir_all(dir).map_err(|source| OutputError::Io { path: dir.to_path_buf(), source })?;
+    let mut written = Vec::with_capacity(files.len());
+    for (name, text) in files {
+        let path = dir.join(name);
+        write_atomic(&path, text.as_bytes())?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
 /// `map.json`, version 1 (DESIGN.md). Everything in the map frame.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct MapFile {

@@ -5,7 +5,7 @@
 
 use crate::explorer::{EndReason, Explorer, ExplorerConfig, ExplorerStats};
 use crate::metrics::{ate_rmse, evaluate_map, nees_summary, GroundTruth, MapMetrics, MapSegment, NeesSummary};
-use crate::output::{covariance_string, tum_string, write_atomic, MapFile, OutputError};
+use crate::output::{covariance_string, tum_string, write_files, MapFile, OutputError};
 use crate::render::MapFigure;
 use nalgebra::{Matrix3, Point2};
 use serde::Serialize;
@@ -383,7 +383,6 @@ impl RunResult {
     /// # Errors
     /// Any I/O error, naming the file.
     pub fn write(&self, world: &World, dir: &Path) -> Result<Vec<PathBuf>, OutputError> {
-        std::fs::create_dir_all(dir).map_err(|source| OutputError::Io { path: dir.to_path_buf(), source })?;
         let map = MapFile::new(
             self.filter,
             Some(self.map_to_world),
@@ -402,12 +401,6 @@ impl RunResult {
             ("map.svg", self.figure(world).to_svg(900.0)),
             ("summary.json", summary),
         ];
-        let mut written = Vec::new();
-        for (name, text) in files {
-            let path = dir.join(name);
-            write_atomic(&path, text.as_bytes())?;
-            written.push(path);
-        }
-        Ok(written)
+        write_files(dir, &files)
     }
 }
