@@ -145,6 +145,36 @@ impl Slam {
         self.estimator.pose_covariance()
     }
 
+    /// The joint covariance of the state (x, y, φ, then α and r of every line in id order),
+    /// symmetric, `3 + 2·num_lines` square. The simplified filter's robot–line and line–line
+    /// blocks are zero: it neglects them.
+    #[must_use]
+    pub fn state_covariance(&self) -> nalgebra::DMatrix<f64> {
+        let n = self.features.len();
+        let e = &*self.estimator;
+        let mut p = nalgebra::DMatrix::zeros(3 + 2 * n, 3 + 2 * n);
+        p.fixed_view_mut::<3, 3>(0, 0).copy_from(&e.pose_covariance());
+        for a in 0..n {
+            let ra = e.robot_line_covariance(a);
+            p.fixed_view_mut::<3, 2>(0, 3 + 2 * a).copy_from(&ra);
+            p.fixed_view_mut::<2, 3>(3 + 2 * a, 0).copy_from(&ra.transpose());
+            p.fixed_view_mut::<2, 2>(3 + 2 * a, 3 + 2 * a).copy_from(&e.line_covariance(a));
+            for b in (a + 1)..n {
+                let ab = e.line_line_covariance(a, b);
+                p.fixed_view_mut::<2, 2>(3 + 2 * a, 3 + 2 * b).copy_from(&ab);
+                p.fixed_view_mut::<2, 2>(3 + 2 * b, 3 + 2 * a).copy_from(&ab.transpose());
+            }
+        }
+        (&p + p.transpose()) * 0.5
+    }
+
+    /// The particle cloud behind the estimate, as (pose, normalised weight): empty for the EKF
+    /// filters, which keep one Gaussian.
+    #[must_use]
+    pub fn particle_cloud(&self) -> Vec<(Pose2, f64)> {
+        Vec::new()
+    }
+
     /// All map lines, sorted by id.
     #[must_use]
     pub fn lines(&self) -> Vec<MapLine> {
@@ -345,5 +375,47 @@ mod tests {
         let report = slam.update(&Extraction { segments: vec![bad], ..Extraction::default() });
         assert_eq!(report.observations[0].rejected, Some(RejectReason::InvalidObservation));
         assert!(slam.lines().is_empty());
+    }
+
+    /// Two walls seen from a moving robot: the full filter's joint covariance is symmetric
+    /// positive semi-definite with robot–line correlation; the simplified one has zero
+    /// off-diagonal blocks.
+    #[test]
+    fn state_covariance_shows_the_cross_terms_only_of_the_full_filter() {
+        let wall = |alpha: f64, r: f64, a: [f64; 2], b: [f64; 2]| LineObservation {
+            line: Line { alpha, r },
+            covariance: Matrix2::new(1e-4, 0.0, 0.0, 1e-4),
+            endpoints: [Point2::new(a[0], a[1]), Point2::new(b[0], b[1])].into(),
+            num_points: 20,
+        };
+        for filter in [FilterKind::Full, FilterKind::Simplified] {
+            let mut slam = Slam::new(SlamConfig { filter, ..SlamConfig::default() });
+            let odometry = OdometryIncrement {
+                timestamp: 0.1,
+                delta: Pose2::new(0.1, 0.0, 0.0),
+                covariance: Matrix3::from_diagonal(&nalgebra::Vector3::new(1e-4, 1e-4, 1e-4)),
+            };
+            slam.predict(&odometry);
+            let scan = Extraction {
+                segments: vec![
+                    wall(0.0, 2.0, [2.0, -1.0], [2.0, 1.0]),
+                    wall(std::f64::consts::FRAC_PI_2, 1.5, [-1.0, 1.5], [1.0, 1.5]),
+                ],
+                ..Extraction::default()
+            };
+            slam.update(&scan);
+            let p = slam.state_covariance();
+            assert_eq!(p.nrows(), 3 + 2 * slam.num_lines());
+            assert!(slam.num_lines() == 2, "{filter}: {} lines", slam.num_lines());
+            assert!((&p - p.transpose()).amax() < 1e-15);
+            let min_eigen = p.clone().symmetric_eigen().eigenvalues.min();
+            assert!(min_eigen > -1e-12, "{filter}: eigenvalue {min_eigen}");
+            let cross = p.view((0, 3), (3, 4)).amax();
+            match filter {
+                FilterKind::Full => assert!(cross > 1e-6, "full filter: cross block {cross}"),
+                _ => assert_eq!(cross, 0.0, "{filter}: cross block {cross}"),
+            }
+            assert!(slam.particle_cloud().is_empty());
+        }
     }
 }

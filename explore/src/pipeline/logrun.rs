@@ -139,6 +139,7 @@ impl LogRunConfig {
                 spacing: UpdateSpacing::EveryFrame,
                 conditioning: None,
                 odometry: None,
+                extra_odometry_noise: None,
                 keep_scan_points: true,
             }
         } else {
@@ -155,6 +156,7 @@ impl LogRunConfig {
                     sigma_floor: self.observation_sigma_floor,
                 }),
                 odometry: Some(OdometryPreprocessor::new(self.odometry_latency, self.odometry_calibration_gain)),
+                extra_odometry_noise: None,
                 keep_scan_points: true,
             }
         }

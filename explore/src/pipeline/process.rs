@@ -59,6 +59,10 @@ pub struct PipelineConfig {
     pub conditioning: Option<Conditioning>,
     /// Odometry preprocessing (latency, self-calibration), if any.
     pub odometry: Option<OdometryPreprocessor>,
+    /// With [`UpdateSpacing::EveryFrame`]: this model's covariance of each increment is added to
+    /// the frame's own covariance (the systematic errors and slip that a source's random-error
+    /// covariance does not describe). Ignored with [`UpdateSpacing::Motion`], which has its own.
+    pub extra_odometry_noise: Option<OdometryNoiseModel>,
     /// Keep scan points at the estimated poses (every third update, every second point) for the
     /// figure.
     pub keep_scan_points: bool,
@@ -208,7 +212,13 @@ impl Pipeline {
         };
         let (pose, covariance) = if due {
             match self.config.spacing {
-                UpdateSpacing::EveryFrame => self.slam.predict(&OdometryIncrement { delta, ..*odo }),
+                UpdateSpacing::EveryFrame => {
+                    let covariance = match self.config.extra_odometry_noise {
+                        Some(model) => odo.covariance + model.covariance(delta),
+                        None => odo.covariance,
+                    };
+                    self.slam.predict(&OdometryIncrement { delta, covariance, ..*odo });
+                }
                 UpdateSpacing::Motion { noise, .. } => {
                     let pending = self.pending.take();
                     self.slam.predict(&OdometryIncrement {

@@ -6,6 +6,7 @@
 
 use crate::output::steps::{StepsHeader, StepsKind, STEPS_FORMAT, STEPS_VERSION};
 use crate::output::OutputError;
+use crate::pipeline::odometry::OdometryPreprocessor;
 use crate::pipeline::process::{FrameTruth, Pipeline, PipelineConfig, UpdateSpacing};
 use crate::pipeline::record::{ground_truth, map_segments, verdict, Ended, RunRecord, Source};
 use crate::policy::explorer::{EndReason, Explorer, ExplorerConfig};
@@ -14,7 +15,7 @@ use smartrob_sim::{Realism, SimConfig, Simulator, WheelCommand, World};
 use smartrob_slam::extraction::ExtractionConfig;
 use smartrob_slam::filter::{FilterKind, SlamConfig};
 use smartrob_slam::log::LogWriter;
-use smartrob_slam::Pose2;
+use smartrob_slam::{OdometryNoiseModel, Pose2};
 use std::path::PathBuf;
 
 /// A finished exploration run: the pipeline's record, with its verdict.
@@ -44,6 +45,53 @@ pub struct RunConfig {
     pub steps: Option<PathBuf>,
     /// A full map snapshot in the per-step record every this many steps.
     pub snapshot_every: usize,
+    /// Whether the SLAM side models the simulated sensors' documented errors, as a user of the
+    /// real LMS200 and SmartROB-2 would from their data sheets and a UMBmark test (default
+    /// true; see [`SensorCompensation::from_sim`]). False: it takes every scan as measured at its
+    /// frame's time and the odometry's random-error covariance as complete (the naive filter of
+    /// the consistency study). No effect under the `ideal` preset.
+    pub compensate: bool,
+}
+
+/// What the SLAM side of a simulated run knows about the sensors' documented errors, derived
+/// from the simulator's configuration (never from its per-run draws).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorCompensation {
+    /// Seconds from the scan's reference instant (the middle of the sweep) to the frame that
+    /// delivers it: the latency plus half the sweep. The odometry pose of each frame is moved back
+    /// by this ([`OdometryPreprocessor`]), so the filter estimates the pose at the scan's time,
+    /// and the truth it is scored against is the true pose at that time.
+    pub scan_delay: f64,
+    /// Odometry error per increment beyond the random wheel noise the simulator's covariance
+    /// describes: the UMBmark systematic errors at their documented bounds and wheel slip.
+    pub odometry_noise: Option<OdometryNoiseModel>,
+}
+
+impl SensorCompensation {
+    /// No compensation: what an ideal sensor needs.
+    pub const NONE: SensorCompensation = SensorCompensation { scan_delay: 0.0, odometry_noise: None };
+
+    /// The compensation for a simulator configuration: the scan delay from the laser's latency
+    /// and sweep; for the odometry, `E_d` at its bound gives a heading error of
+    /// `max_ed/b` rad per metre driven (the wheels' travel differs by `max_ed`), `E_b` at its
+    /// bound `max_eb` rad per radian turned, and slip `2·per_accel` of the travel (a wheel
+    /// accelerating at the drive's limit); the σ of each is taken at that bound.
+    #[must_use]
+    pub fn from_sim(sim: &SimConfig) -> SensorCompensation {
+        let laser = &sim.laser;
+        let scan_delay = laser.latency.map_or(0.0, |l| l.seconds)
+            + laser.sweep.map_or(0.0, |s| 0.5 * s.duration(laser.field_of_view()));
+        let odometry = &sim.odometry;
+        let systematic = odometry.systematic.map_or((0.0, 0.0), |u| (u.max_ed, u.max_eb));
+        let slip = odometry.slip.map_or(0.0, |s| 2.0 * s.per_accel * sim.robot.max_wheel_accel);
+        let odometry_noise = (systematic != (0.0, 0.0) || slip > 0.0).then(|| OdometryNoiseModel {
+            sigma_per_metre: slip,
+            sigma_turn_per_metre: (systematic.0 + slip) / sim.robot.wheel_separation,
+            sigma_per_radian: systematic.1 + slip,
+            sigma_floor: [0.0; 3],
+        });
+        SensorCompensation { scan_delay, odometry_noise }
+    }
 }
 
 impl RunConfig {
@@ -63,6 +111,7 @@ impl RunConfig {
             record: None,
             steps: None,
             snapshot_every: DEFAULT_SNAPSHOT_EVERY,
+            compensate: true,
         }
     }
 }
@@ -154,12 +203,15 @@ pub fn run_exploration(
         };
         (path.as_path(), header)
     });
+    let compensation =
+        if config.compensate { SensorCompensation::from_sim(&config.sim) } else { SensorCompensation::NONE };
     let pipeline_config = PipelineConfig {
         extraction: config.extraction.clone(),
         slam: config.slam,
         spacing: UpdateSpacing::EveryFrame,
         conditioning: None,
-        odometry: None,
+        odometry: (compensation.scan_delay > 0.0).then(|| OdometryPreprocessor::new(compensation.scan_delay, 0.0)),
+        extra_odometry_noise: compensation.odometry_noise,
         keep_scan_points: false,
     };
     let source = |distance| Source::Simulated { seed: config.seed, map_to_world, truth: truth.clone(), distance };
@@ -171,7 +223,7 @@ pub fn run_exploration(
     let mut frame = sim.initial_frame();
     let ended = loop {
         dead_reckoning = dead_reckoning.compose(frame.odometry.delta);
-        let pose_true = sim.true_pose();
+        let pose_true = sim.true_pose_at(frame.timestamp - compensation.scan_delay);
         distance += (pose_true.x - previous_true.x).hypot(pose_true.y - previous_true.y);
         previous_true = pose_true;
         let truth_in_map = world_to_map.compose(pose_true);

@@ -1,0 +1,47 @@
+//! The full and simplified EKF under the `lms200` preset, with and without the SLAM side's
+//! compensation of the documented sensor errors ([`smartrob_explore::SensorCompensation`]):
+//! NEES share inside the per-step 95% bounds, mean NEES, worst ATE, chains closed, ghosts.
+//! Run: `cargo run --release -p smartrob-explore --example consistency -- [SEEDS] [WORLD…]`
+//! (default seeds 1–2 on the five teaching worlds).
+
+use smartrob_explore::{run_exploration, RunConfig};
+use smartrob_sim::{Realism, SimConfig, World};
+use smartrob_slam::filter::FilterKind;
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let seeds: u64 = args.next().and_then(|s| s.parse().ok()).unwrap_or(2);
+    let mut worlds: Vec<String> = args.collect();
+    if worlds.is_empty() {
+        worlds = ["lab_simple", "lab_complex", "two_rooms", "corridor_loop", "angled"].map(String::from).to_vec();
+    }
+    for filter in [FilterKind::Full, FilterKind::Simplified] {
+        for compensate in [true, false] {
+            for name in &worlds {
+                let world = World::from_file(std::path::Path::new(&format!("worlds/{name}.toml"))).expect("world");
+                let (mut inside, mut mean, mut ate, mut closed, mut ghosts, mut precision) =
+                    (0.0, 0.0, 0.0f64, 0, 0, 1.0f64);
+                for seed in 1..=seeds {
+                    let mut config = RunConfig::new(seed, filter);
+                    config.sim = SimConfig::preset(Realism::Lms200);
+                    config.compensate = compensate;
+                    let run = run_exploration(&world, &config, &mut |_, _| {}).expect("run");
+                    let v = run.verdict.as_ref().expect("verdict");
+                    let nees = v.nees.as_ref().expect("nees");
+                    inside += nees.fraction_inside;
+                    mean += nees.mean;
+                    ate = ate.max(v.ate_rmse.unwrap_or(f64::NAN));
+                    closed += usize::from(run.ended.to_string() == "all_chains_closed");
+                    ghosts += v.map.ghost_segments;
+                    precision = precision.min(v.map.precision);
+                }
+                let n = seeds as f64;
+                println!(
+                    "{filter:10} compensate={compensate:5} {name:14} inside {:5.1}%  mean NEES {:8.1}  worst ATE {ate:.3}  closed {closed}/{seeds}  ghosts {ghosts}  min precision {precision:.3}",
+                    100.0 * inside / n,
+                    mean / n
+                );
+            }
+        }
+    }
+}
