@@ -11,15 +11,15 @@ use smartrob_explore::{run_exploration, RunConfig};
 use smartrob_sim::{Effect, Realism, SimConfig, Switch, World};
 use smartrob_slam::filter::FilterKind;
 
-fn measure(label: &str, sim: SimConfig) {
+fn measure(label: &str, sim: SimConfig, worlds: &[String], seeds: u64) {
     let mut inside = 0.0;
     let mut mean = 0.0;
     let mut ate: f64 = 0.0;
     let mut n = 0.0;
     let mut closed = 0;
-    for name in ["lab_simple", "lab_complex", "two_rooms", "corridor_loop", "angled"] {
+    for name in worlds {
         let world = World::from_file(std::path::Path::new(&format!("worlds/{name}.toml"))).expect("world");
-        for seed in [1, 2] {
+        for seed in 1..=seeds {
             let mut config = RunConfig::new(seed, FilterKind::Full);
             config.sim = sim;
             let run = run_exploration(&world, &config, &mut |_, _| {}).expect("run");
@@ -33,19 +33,26 @@ fn measure(label: &str, sim: SimConfig) {
         }
     }
     println!(
-        "{label:32} inside {:5.1}%  mean NEES {:8.1}  worst ATE {ate:.3}  closed {closed}/10",
+        "{label:32} inside {:5.1}%  mean NEES {:8.1}  worst ATE {ate:.3}  closed {closed}/{n}",
         100.0 * inside / n,
         mean / n
     );
 }
 
 fn main() {
-    measure("lms200 (all on)", SimConfig::default());
-    measure("ideal", SimConfig::preset(Realism::Ideal));
+    let mut args = std::env::args().skip(1);
+    let seeds: u64 = args.next().and_then(|s| s.parse().ok()).unwrap_or(2);
+    let mut worlds: Vec<String> = args.collect();
+    if worlds.is_empty() {
+        worlds = ["lab_simple", "lab_complex", "two_rooms", "corridor_loop", "angled"].map(String::from).to_vec();
+    }
+    let m = |label: &str, sim: SimConfig| measure(label, sim, &worlds, seeds);
+    m("lms200 (all on)", SimConfig::default());
+    m("ideal", SimConfig::preset(Realism::Ideal));
     for e in Effect::ALL {
-        measure(&format!("all but {e}"), SimConfig::default().with_effect(e, Switch::Off));
+        m(&format!("all but {e}"), SimConfig::default().with_effect(e, Switch::Off));
     }
     for e in Effect::ALL {
-        measure(&format!("only {e}"), SimConfig::preset(Realism::Ideal).with_effect(e, Switch::On));
+        m(&format!("only {e}"), SimConfig::preset(Realism::Ideal).with_effect(e, Switch::On));
     }
 }

@@ -231,9 +231,14 @@ impl Simulator {
     }
 
     /// The true robot pose at time `t` within the kept history (linear between physics steps;
-    /// the oldest or newest pose outside it).
+    /// the oldest or newest pose outside it). Without sweep and latency no history is kept and
+    /// this is the current pose.
     #[must_use]
     pub fn true_pose_at(&self, t: f64) -> Pose2 {
+        // Without sweep or latency no history is kept: the current pose is the only one known.
+        if t >= self.time() || self.history.len() < 2 {
+            return self.pose_world_robot;
+        }
         let h = &self.history;
         let Some(&(t_last, p_last)) = h.back() else { return self.pose_world_robot };
         if t >= t_last {

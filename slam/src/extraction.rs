@@ -930,36 +930,44 @@ fn mark_rejected(
 
     // Mixed pixels: veiled towards one neighbour, off the line of the other side.
     if test.veil_sine > 0.0 {
+        let points: Vec<Option<(f64, f64)>> = (0..n).map(valid_point).collect();
+        let at = |j: Option<usize>| j.and_then(|j| points[j]);
+        let veil2 = test.veil_sine * test.veil_sine;
+        let off2 = test.off_line * test.off_line;
         for i in 0..n {
-            let Some(p) = valid_point(i) else { continue };
+            let Some(p) = points[i] else { continue };
             let (ux, uy) = geometry.directions[i];
-            let veiled = |j: Option<usize>| {
-                j.and_then(valid_point).is_some_and(|q| {
+            // The step to q runs within the veil angle of the beam (|cross| < sin·len, squared:
+            // no square root in the hot loop).
+            let veiled = |q: Option<(f64, f64)>| {
+                q.is_some_and(|q| {
                     let (dx, dy) = (q.0 - p.0, q.1 - p.1);
-                    let len = dx.hypot(dy);
-                    len > 0.0 && (ux * dy - uy * dx).abs() < test.veil_sine * len
+                    let (len2, cross) = (dx * dx + dy * dy, ux * dy - uy * dx);
+                    len2 > 0.0 && cross * cross < veil2 * len2
                 })
             };
-            // p within `off_line` of the line through the readings at j and k.
-            let on_line = |j: Option<usize>, k: Option<usize>| match (j.and_then(valid_point), k.and_then(valid_point))
-            {
+            // p within `off_line` of the line through the readings a and b.
+            let on_line = |a: Option<(f64, f64)>, b: Option<(f64, f64)>| match (a, b) {
                 (Some(a), Some(b)) => {
                     let (ex, ey) = (b.0 - a.0, b.1 - a.1);
-                    let len = ex.hypot(ey);
-                    len > 0.0 && (ex * (p.1 - a.1) - ey * (p.0 - a.0)).abs() <= test.off_line * len
+                    let (len2, cross) = (ex * ex + ey * ey, ex * (p.1 - a.1) - ey * (p.0 - a.0));
+                    len2 > 0.0 && cross * cross <= off2 * len2
                 }
                 _ => false,
             };
             let back = |d: usize| i.checked_sub(d);
             let fwd = |d: usize| (i + d < n).then_some(i + d);
-            let (on_back, on_fwd) = (on_line(back(1), back(2)), on_line(fwd(1), fwd(2)));
+            let (b1, b2, f1, f2) = (at(back(1)), at(back(2)), at(fwd(1)), at(fwd(2)));
             // Between a nearer and a farther neighbour, on the surface of neither.
             let r = valid(i).unwrap_or(0.0);
             let between = match (back(1).and_then(valid), fwd(1).and_then(valid)) {
                 (Some(a), Some(b)) => a.min(b) < r && r < a.max(b),
                 _ => false,
             };
-            if (veiled(back(1)) && !on_fwd) || (veiled(fwd(1)) && !on_back) || (between && !on_back && !on_fwd) {
+            if (veiled(b1) && !on_line(f1, f2))
+                || (veiled(f1) && !on_line(b1, b2))
+                || (between && !on_line(b1, b2) && !on_line(f1, f2))
+            {
                 reject[i] = true;
             }
         }

@@ -7,7 +7,7 @@
 use crate::output::steps::{StepsHeader, StepsKind, STEPS_FORMAT, STEPS_VERSION};
 use crate::output::OutputError;
 use crate::pipeline::odometry::OdometryPreprocessor;
-use crate::pipeline::process::{FrameTruth, Pipeline, PipelineConfig, UpdateSpacing};
+use crate::pipeline::process::{Conditioning, FrameTruth, Pipeline, PipelineConfig, UpdateSpacing};
 use crate::pipeline::record::{ground_truth, map_segments, verdict, Ended, RunRecord, Source};
 use crate::policy::explorer::{EndReason, Explorer, ExplorerConfig};
 use crate::policy::snapshot::MapSnapshot;
@@ -65,11 +65,15 @@ pub struct SensorCompensation {
     /// Odometry error per increment beyond the random wheel noise the simulator's covariance
     /// describes: the UMBmark systematic errors at their documented bounds and wheel slip.
     pub odometry_noise: Option<OdometryNoiseModel>,
+    /// σ of the range bias (uniform within ±max: max/√3), added in quadrature to every
+    /// extracted line's r: one scanner's walls sit the bias away from the other's.
+    pub range_bias_sigma: f64,
 }
 
 impl SensorCompensation {
     /// No compensation: what an ideal sensor needs.
-    pub const NONE: SensorCompensation = SensorCompensation { scan_delay: 0.0, odometry_noise: None };
+    pub const NONE: SensorCompensation =
+        SensorCompensation { scan_delay: 0.0, odometry_noise: None, range_bias_sigma: 0.0 };
 
     /// The compensation for a simulator configuration: the scan delay from the laser's latency
     /// and sweep; for the odometry, `E_d` at its bound gives a heading error of
@@ -90,7 +94,8 @@ impl SensorCompensation {
             sigma_per_radian: systematic.1 + slip,
             sigma_floor: [0.0; 3],
         });
-        SensorCompensation { scan_delay, odometry_noise }
+        let range_bias_sigma = laser.range_bias.map_or(0.0, |b| b.max / 3f64.sqrt());
+        SensorCompensation { scan_delay, odometry_noise, range_bias_sigma }
     }
 }
 
@@ -209,7 +214,8 @@ pub fn run_exploration(
         extraction: config.extraction.clone(),
         slam: config.slam,
         spacing: UpdateSpacing::EveryFrame,
-        conditioning: None,
+        conditioning: (compensation.range_bias_sigma > 0.0)
+            .then_some(Conditioning { min_points: 0, sigma_floor: [0.0, compensation.range_bias_sigma] }),
         odometry: (compensation.scan_delay > 0.0).then(|| OdometryPreprocessor::new(compensation.scan_delay, 0.0)),
         extra_odometry_noise: compensation.odometry_noise,
         keep_scan_points: false,
@@ -223,7 +229,12 @@ pub fn run_exploration(
     let mut frame = sim.initial_frame();
     let ended = loop {
         dead_reckoning = dead_reckoning.compose(frame.odometry.delta);
-        let pose_true = sim.true_pose_at(frame.timestamp - compensation.scan_delay);
+        // The filter estimates the pose at the scan's reference instant: score it against that.
+        let pose_true = if compensation.scan_delay > 0.0 {
+            sim.true_pose_at(frame.timestamp - compensation.scan_delay)
+        } else {
+            sim.true_pose()
+        };
         distance += (pose_true.x - previous_true.x).hypot(pose_true.y - previous_true.y);
         previous_true = pose_true;
         let truth_in_map = world_to_map.compose(pose_true);
