@@ -275,10 +275,11 @@ pub fn explore(args: &ExploreArgs) -> Result<ExitCode> {
     if let Some(v) = &run.verdict {
         let m = &v.map;
         say!(
-            "map: {} lines, precision {:.3}, recall {:.3}, {} ghost segments, line error mean {:.2}° / {:.3} m",
+            "map: {} lines, precision {:.3}, recall {:.3}{}, {} ghost segments, line error mean {:.2}° / {:.3} m",
             run.lines.len(),
             m.precision,
             m.recall,
+            m.recall_observed.map_or(String::new(), |r| format!(" ({r:.3} of what the scans saw)")),
             m.ghost_segments,
             m.mean_alpha_error_deg,
             m.mean_r_error

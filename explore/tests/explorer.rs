@@ -51,6 +51,31 @@ closed = true
     assert_eq!(r.chains.iter().filter(|c| c.closed).count(), 1, "{}", describe(&r));
 }
 
+/// A sealed room 20 m away, beyond the scanners' range: it lowers recall, but observed recall
+/// leaves it out, since no beam ever returned from it.
+#[test]
+fn observed_recall_leaves_out_what_no_beam_reached() {
+    let r = run(
+        r#"
+[robot]
+x = 2.5
+y = 2.0
+heading_deg = 30.0
+[[walls]]
+points = [[0.0, 0.0], [5.0, 0.0], [5.0, 4.0], [0.0, 4.0]]
+closed = true
+[[walls]]
+points = [[25.0, 0.0], [30.0, 0.0], [30.0, 4.0], [25.0, 4.0]]
+closed = true
+"#,
+        "sealed_room",
+    );
+    let m = metrics(&r);
+    assert!(m.recall < 0.6, "the sealed room is never mapped: {}", describe(&r));
+    let observed = m.recall_observed.expect("a simulated run knows what the beams hit");
+    assert!(observed > 0.95, "observed recall {observed}: {}", describe(&r));
+}
+
 #[test]
 fn door_leads_into_the_second_room() {
     // Two 5 m × 4 m rooms; the dividing wall at x = 5 has a 1.6 m door from y = 1.2 to 2.8.

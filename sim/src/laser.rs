@@ -148,22 +148,28 @@ impl RayScene {
     /// Writes into `ranges` (resized to `beam_count`). Builds the beam fan each call; use
     /// [`RayScene::cast_fan`] with a kept [`BeamFan`] in loops.
     pub fn cast(&self, pose_world_sensor: Pose2, cfg: &LaserConfig, ranges: &mut Vec<f64>) {
-        self.cast_fan(pose_world_sensor, &BeamFan::new(cfg), &[], ranges);
+        self.cast_fan(pose_world_sensor, &BeamFan::new(cfg), &[], ranges, None);
     }
 
     /// [`RayScene::cast`] with a precomputed beam fan, and `movers` (centre, radius in the world
-    /// frame) seen like pillars.
+    /// frame) seen like pillars. With `hits`, also which segment each beam hit (its index in
+    /// [`World::edges`] order; `u32::MAX` for nothing, a pillar or a mover).
     pub fn cast_fan(
         &self,
         pose_world_sensor: Pose2,
         fan: &BeamFan,
         movers: &[(Point2<f64>, f64)],
         ranges: &mut Vec<f64>,
+        mut hits: Option<&mut Vec<u32>>,
     ) {
         let cfg = &fan.cfg;
         let n = cfg.beam_count;
         ranges.clear();
         ranges.resize(n, f64::INFINITY);
+        if let Some(h) = hits.as_deref_mut() {
+            h.clear();
+            h.resize(n, u32::MAX);
+        }
         let origin = Point2::new(pose_world_sensor.x, pose_world_sensor.y);
         let (s, c) = pose_world_sensor.phi.sin_cos();
         let to_sensor = |p: Point2<f64>| {
@@ -189,7 +195,7 @@ impl RayScene {
         let candidate_beams =
             |lo: f64, hi: f64| [0.0, -TAU, TAU].into_iter().filter_map(move |shift| beam_range(lo + shift, hi + shift));
 
-        for &[a, b] in &self.segments {
+        for (k, &[a, b]) in self.segments.iter().enumerate() {
             let pa = to_sensor(a);
             let pb = to_sensor(b);
             if half_plane && pa.x < 0.0 && pb.x < 0.0 {
@@ -226,6 +232,9 @@ impl RayScene {
                     let t = cross(pa, d) / denom;
                     if (-1e-12..=1.0 + 1e-12).contains(&t) && dist >= 0.0 && dist < *range {
                         *range = dist;
+                        if let Some(h) = hits.as_deref_mut() {
+                            h[i] = k as u32;
+                        }
                     }
                 }
             }
@@ -252,14 +261,20 @@ impl RayScene {
                     };
                     if dist < *range {
                         *range = dist;
+                        if let Some(h) = hits.as_deref_mut() {
+                            h[i] = u32::MAX;
+                        }
                     }
                 }
             }
         }
 
-        for r in ranges.iter_mut() {
+        for (i, r) in ranges.iter_mut().enumerate() {
             if *r > max {
                 *r = f64::INFINITY;
+                if let Some(h) = hits.as_deref_mut() {
+                    h[i] = u32::MAX;
+                }
             }
         }
     }

@@ -19,7 +19,7 @@
 //! walk their waypoints as rapier kinematic bodies and are seen by the scanners.
 
 use crate::config::{ConfigError, SimConfig};
-use crate::laser::{BeamFan, BeamHits, BeamRay, LaserModel, RayScene, SweepContext};
+use crate::laser::{BeamFan, BeamHits, BeamRay, Hit, LaserModel, RayScene, SweepContext};
 use crate::noise::{effect_rng, rng_from_seed, uniform_symmetric, SimRng};
 use crate::odometry::Odometer;
 use crate::physics::Physics;
@@ -76,6 +76,10 @@ pub struct Simulator {
     /// Physics steps that went through rapier (for benchmarks and tests).
     physics_steps: u64,
     ranges: Vec<f64>,
+    /// Segment hit by each beam of the last ideal cast.
+    hit_ids: Vec<u32>,
+    /// Per edge of [`World::edges`]: whether a beam has returned from it so far.
+    observed_edges: Vec<bool>,
     /// The people walking by.
     movers: Vec<Mover>,
     /// Range bias of the front and rear scanner for this run, metres.
@@ -146,6 +150,8 @@ impl Simulator {
             integration: Integration::Auto,
             physics_steps: 0,
             ranges: Vec::with_capacity(config.laser.beam_count),
+            hit_ids: Vec::with_capacity(config.laser.beam_count),
+            observed_edges: vec![false; world.edges().len()],
             movers: world.movers.clone(),
             range_bias,
             umbmark,
@@ -256,6 +262,13 @@ impl Simulator {
             p0.y + u * (p1.y - p0.y),
             smartrob_slam::wrap_angle(p0.phi + u * smartrob_slam::wrap_angle(p1.phi - p0.phi)),
         )
+    }
+
+    /// Per edge of the world ([`World::edges`] order): whether any beam of the scans so far
+    /// returned a reading from it (the ground truth of observed recall).
+    #[must_use]
+    pub fn observed_edges(&self) -> &[bool] {
+        &self.observed_edges
     }
 
     /// Physics steps so far that went through rapier (the rest were free arcs).
@@ -463,7 +476,7 @@ impl Simulator {
             &mut self.hits,
         );
         let ctx = SweepContext { scene: &self.scene, pose_world_sensor, beams, movers };
-        self.laser.measure_realistic(
+        let scan = self.laser.measure_realistic(
             &self.hits,
             &ctx,
             self.range_bias[k],
@@ -471,7 +484,15 @@ impl Simulator {
             t,
             &mut self.rng,
             &mut self.dropout_rng,
-        )
+        );
+        for (hit, range) in self.hits.hit.iter().zip(&scan.ranges) {
+            if let (Hit::Segment(k), Some(_)) = (hit, range) {
+                if let Some(seen) = self.observed_edges.get_mut(*k as usize) {
+                    *seen = true;
+                }
+            }
+        }
+        scan
     }
 
     /// Chooses when the physics engine integrates the motion (default [`Integration::Auto`]).
@@ -491,8 +512,14 @@ impl Simulator {
         for (k, robot_from_sensor) in [laser.robot_from_front(), laser.robot_from_rear()].into_iter().enumerate() {
             let pose_world_sensor = pose_world.compose(robot_from_sensor);
             if laser.is_ideal() {
-                self.scene.cast_fan(pose_world_sensor, &self.fan, &movers, &mut self.ranges);
-                scans.push(self.laser.measure(&self.ranges, robot_from_sensor, t, &mut self.rng));
+                self.scene.cast_fan(pose_world_sensor, &self.fan, &movers, &mut self.ranges, Some(&mut self.hit_ids));
+                let scan = self.laser.measure(&self.ranges, robot_from_sensor, t, &mut self.rng);
+                for (&k, range) in self.hit_ids.iter().zip(&scan.ranges) {
+                    if let (Some(seen), Some(_)) = (self.observed_edges.get_mut(k as usize), range) {
+                        *seen = true;
+                    }
+                }
+                scans.push(scan);
             } else {
                 let beams = self.fan.rays_at_rest();
                 let scan =
@@ -512,7 +539,7 @@ impl Simulator {
             RayCaster::Segments => {
                 let mut ranges = Vec::with_capacity(laser.beam_count);
                 let movers = self.mover_circles_at(self.time());
-                self.scene.cast_fan(pose_world_sensor, &self.fan, &movers, &mut ranges);
+                self.scene.cast_fan(pose_world_sensor, &self.fan, &movers, &mut ranges, None);
                 ranges.into_iter().map(|r| r.is_finite().then_some(r)).collect()
             }
             RayCaster::QueryPipeline => {

@@ -103,6 +103,12 @@ pub struct MapMetrics {
     pub precision: f64,
     /// Covered length of true edges ≥ 0.30 m / their length.
     pub recall: f64,
+    /// Recall over only the true edges ≥ 0.30 m that some beam returned from during the run
+    /// (set by [`MapMetrics::set_observed`]; `None` where that is not known, as for logs). Low
+    /// recall with high observed recall: the robot did not go there; both low: it went there
+    /// and mapped it badly.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recall_observed: Option<f64>,
     /// Map segments ≥ 0.30 m with less than half of their length correct.
     pub ghost_segments: usize,
     /// Mean |Δα| over lines that lie on an edge, degrees.
@@ -119,6 +125,22 @@ pub struct MapMetrics {
     pub edges: Vec<EdgeReport>,
     /// Each map line.
     pub lines: Vec<LineReport>,
+}
+
+impl MapMetrics {
+    /// Sets [`MapMetrics::recall_observed`] from `observed`, one flag per edge of the ground
+    /// truth the metrics were computed on ([`GroundTruth::edges`] order): whether a beam
+    /// returned from it. 1 when no counted edge was observed.
+    pub fn set_observed(&mut self, observed: &[bool]) {
+        let (mut total, mut covered) = (0.0, 0.0);
+        for e in &self.edges {
+            if e.length >= MIN_SEGMENT_LENGTH && observed.get(e.edge).copied().unwrap_or(false) {
+                total += e.length;
+                covered += e.covered * e.length;
+            }
+        }
+        self.recall_observed = Some(if total > 0.0 { covered / total } else { 1.0 });
+    }
 }
 
 fn undirected_angle_difference(a: f64, b: f64) -> f64 {
@@ -312,6 +334,7 @@ pub fn evaluate_map(truth: &GroundTruth, map: &[MapSegment], map_to_world: Pose2
     MapMetrics {
         precision: if map_length > 0.0 { correct_length / map_length } else { 1.0 },
         recall: if total > 0.0 { covered_total / total } else { 1.0 },
+        recall_observed: None,
         ghost_segments: lines.iter().filter(|l| l.ghost).count(),
         mean_alpha_error_deg: mean(&alpha),
         max_alpha_error_deg: max(&alpha),
@@ -486,6 +509,25 @@ mod tests {
         let expected_precision = (2.0 + 3.0 + (16.0f64 + 0.01).sqrt()) / (2.0 + 2.0 + 3.0 + (16.0f64 + 0.01).sqrt());
         assert!((m.precision - expected_precision).abs() < 0.01, "precision {}", m.precision);
         assert!(m.lines[3].alpha_error_deg.unwrap() > 1.0);
+    }
+
+    /// Observed recall leaves out the edges no beam returned from: the unmapped left wall
+    /// counts against recall but, unobserved, not against observed recall.
+    #[test]
+    fn observed_recall_counts_only_observed_edges() {
+        let truth = room();
+        let map = vec![seg(0, (0.0, 0.0), (2.0, 0.0)), seg(1, (4.0, 0.0), (4.0, 3.0)), seg(2, (4.0, 3.0), (0.0, 3.0))];
+        let mut m = evaluate_map(&truth, &map, Pose2::IDENTITY);
+        assert!(m.recall_observed.is_none());
+        assert!((m.recall - 9.0 / 14.0).abs() < 0.01, "recall {}", m.recall);
+        m.set_observed(&[true, true, true, false]);
+        let observed = m.recall_observed.expect("set");
+        assert!((observed - 9.0 / 11.0).abs() < 0.01, "observed recall {observed}");
+        // Seen but not mapped: observed recall falls with recall.
+        m.set_observed(&[true; 4]);
+        assert!((m.recall_observed.expect("set") - m.recall).abs() < 1e-12);
+        m.set_observed(&[false; 4]);
+        assert_eq!(m.recall_observed, Some(1.0));
     }
 
     #[test]

@@ -274,6 +274,13 @@ pub fn run_exploration(
         &run.covariances,
         &run.ground_truth,
     ));
+    if let Some(v) = run.verdict.as_mut() {
+        // The simulator's per-edge flags, on the edges the ground truth keeps (glass left out).
+        let visible = world.edges_visible_to_laser();
+        let observed: Vec<bool> =
+            sim.observed_edges().iter().zip(&visible).filter(|(_, v)| **v).map(|(seen, _)| *seen).collect();
+        v.map.set_observed(&observed);
+    }
     run.wall_time = clock.elapsed().as_secs_f64();
     Ok(run)
 }

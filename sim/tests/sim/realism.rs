@@ -509,3 +509,30 @@ fn the_realistic_caster_agrees_with_one_ray_per_beam() {
     }
     assert_eq!(checked, 40 * 91);
 }
+
+/// The simulator flags the edges some beam returned from: every room wall and the box's face
+/// towards the robot, never the face behind the box; the same under both presets.
+#[test]
+fn observed_edges_flag_the_edges_beams_return_from() {
+    let w = world(BOX_BEFORE_WALL);
+    let edges = w.edges();
+    for realism in [Realism::Ideal, Realism::Lms200] {
+        let mut sim = Simulator::new(&w, SimConfig::preset(realism), 3);
+        assert!(sim.observed_edges().iter().all(|seen| !seen), "{realism:?}: nothing seen before a scan");
+        let _ = sim.initial_frame();
+        let observed = sim.observed_edges();
+        assert_eq!(observed.len(), edges.len());
+        for (e, seen) in edges.iter().zip(observed) {
+            let mid = nalgebra::center(&e[0], &e[1]);
+            let box_back = (mid.x - 3.5).abs() < 1e-9 && (mid.y - 1.0).abs() < 1e-9;
+            let box_front = (mid.x - 2.5).abs() < 1e-9 && (mid.y - 1.0).abs() < 1e-9;
+            let room_wall = mid.x <= -1.0 + 1e-9 || mid.x >= 7.0 - 1e-9 || mid.y <= -3.0 + 1e-9 || mid.y >= 4.0 - 1e-9;
+            if box_back {
+                assert!(!seen, "{realism:?}: the face behind the box is hidden");
+            }
+            if box_front || room_wall {
+                assert!(seen, "{realism:?}: edge at {mid:?} is in view");
+            }
+        }
+    }
+}
