@@ -13,7 +13,7 @@ use smartrob_explore::pipeline::logrun::{run_log, LogRunConfig};
 use smartrob_explore::pipeline::record::{ground_truth, verdict};
 use smartrob_explore::{run_exploration, EndReason, RunConfig};
 use smartrob_sim::generate::{generate_world, GenerateConfig, WorldKind};
-use smartrob_sim::{Realism, SimConfig, World};
+use smartrob_sim::{Effect, Realism, SimConfig, Switch, World};
 use smartrob_slam::filter::{FilterKind, SlamConfig};
 use smartrob_slam::log::LogOptions;
 use smartrob_slam::{OdometryNoiseModel, Pose2};
@@ -32,14 +32,18 @@ pub enum BatchFilterArg {
 }
 
 /// Odometry error of the simulated robot (for runs harder than the defaults).
-#[derive(clap::Args, Debug, Clone, Copy)]
+#[derive(clap::Args, Debug, Clone)]
 pub struct OdometryArgs {
     /// Sensor and odometry realism preset: `ideal` (truncated Gaussian ranges, random wheel
     /// noise only) or `lms200` (mixed pixels, incidence, surfaces, range bias, dropouts, sweep
-    /// timing, 20 ms latency, UMBmark systematic odometry errors, slip). The default stays
-    /// `ideal` until the filter models latency and the systematic errors (see README).
-    #[arg(long, default_value = "ideal")]
+    /// timing, 20 ms latency, UMBmark systematic odometry errors, slip; the SLAM side then
+    /// compensates the documented latency, sweep, range bias and odometry error bounds).
+    #[arg(long, default_value = "lms200")]
     realism: Realism,
+    /// Switch one effect of the preset on or off alone, as NAME=on|off (repeatable): mixed_pixels,
+    /// incidence, surfaces, range_bias, dropouts, sweep, latency, odometry_systematic, slip.
+    #[arg(long = "effect", value_name = "NAME=on|off", value_parser = parse_effect)]
+    effects: Vec<(Effect, Switch)>,
     /// Wheel-encoder noise k (m^½): each wheel's travel error has variance k²·|travel|.
     #[arg(long, default_value_t = SimConfig::default().odometry.wheel_noise)]
     wheel_noise: f64,
@@ -49,7 +53,7 @@ pub struct OdometryArgs {
 }
 
 impl OdometryArgs {
-    fn check(self) -> Result<()> {
+    fn check(&self) -> Result<()> {
         if !(self.wheel_noise.is_finite() && self.wheel_noise >= 0.0) {
             bail!("--wheel-noise must be a non-negative number, got {}", self.wheel_noise);
         }
@@ -59,11 +63,26 @@ impl OdometryArgs {
         Ok(())
     }
 
-    fn apply(self, config: &mut RunConfig) {
+    fn apply(&self, config: &mut RunConfig) {
         config.sim = SimConfig::preset(self.realism);
+        for &(effect, switch) in &self.effects {
+            config.sim = config.sim.with_effect(effect, switch);
+        }
         config.sim.odometry.wheel_noise = self.wheel_noise;
         config.sim.odometry.left_scale_error = self.wheel_scale_error;
     }
+}
+
+/// One `--effect NAME=on|off`.
+fn parse_effect(text: &str) -> Result<(Effect, Switch), String> {
+    let (name, state) = text.split_once('=').ok_or_else(|| format!("expected NAME=on|off, got `{text}`"))?;
+    let effect: Effect = name.trim().parse().map_err(|e: smartrob_sim::UnknownName| e.to_string())?;
+    let switch = match state.trim() {
+        "on" => Switch::On,
+        "off" => Switch::Off,
+        other => return Err(format!("expected on or off after `{name}=`, got `{other}`")),
+    };
+    Ok((effect, switch))
 }
 
 /// `smartrob explore`.

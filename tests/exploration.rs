@@ -3,7 +3,7 @@
 
 use crate::cli::{world_path, WORLDS};
 use smartrob_explore::{run_exploration, RunConfig, RunResult};
-use smartrob_sim::World;
+use smartrob_sim::{Realism, SimConfig, World};
 use smartrob_slam::filter::FilterKind;
 
 pub const SEEDS: [u64; 2] = [1, 2];
@@ -14,8 +14,14 @@ pub fn verdict(run: &RunResult) -> &smartrob_explore::Verdict {
 }
 
 pub fn explore(name: &str, seed: u64, filter: FilterKind) -> RunResult {
+    explore_with(name, seed, filter, RunConfig::new(seed, filter).sim)
+}
+
+/// [`explore`] under the given simulator settings.
+pub fn explore_with(name: &str, seed: u64, filter: FilterKind, sim: SimConfig) -> RunResult {
     let world = World::from_file(&world_path(name)).unwrap();
-    run_exploration(&world, &RunConfig::new(seed, filter), &mut |_, _| {}).unwrap()
+    let config = RunConfig { sim, ..RunConfig::new(seed, filter) };
+    run_exploration(&world, &config, &mut |_, _| {}).unwrap()
 }
 
 #[test]
@@ -24,7 +30,9 @@ fn simplified_filter_is_overconfident_where_the_full_one_is_not() {
     // the pose estimate overconfident. Measured over every world and seed: the simplified EKF's
     // mean NEES exceeds the full EKF's in every run, and far fewer of its steps lie inside the
     // per-step 95% bounds. ATE and ghosts are printed; at the default (accurate) odometry both
-    // filters localise to millimetres, so their direction is not asserted.
+    // filters localise to millimetres, so their direction is not asserted. Under the `ideal`
+    // preset, where the full EKF's noise models are exact (under `lms200` the range bias, which
+    // no filter here models, makes both overconfident: see README).
     let mut runs = 0;
     let mut simplified_higher = 0;
     let mut full_inside = 0.0;
@@ -32,8 +40,9 @@ fn simplified_filter_is_overconfident_where_the_full_one_is_not() {
     let mut lines = Vec::new();
     for name in WORLDS {
         for seed in SEEDS {
-            let full = explore(name, seed, FilterKind::Full);
-            let simplified = explore(name, seed, FilterKind::Simplified);
+            let ideal = SimConfig::preset(Realism::Ideal);
+            let full = explore_with(name, seed, FilterKind::Full, ideal);
+            let simplified = explore_with(name, seed, FilterKind::Simplified, ideal);
             let (f, s) = (verdict(&full).nees.expect("full NEES"), verdict(&simplified).nees.expect("simplified NEES"));
             lines.push(format!(
                 "{name} seed {seed}: mean NEES full {:.2} vs simplified {:.2}; steps inside bounds {:.0}% vs {:.0}%; ATE {:.3} vs {:.3} m; ghosts {} vs {}",

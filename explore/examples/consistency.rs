@@ -2,7 +2,8 @@
 //! compensation of the documented sensor errors ([`smartrob_explore::SensorCompensation`]):
 //! NEES share inside the per-step 95% bounds, mean NEES, worst ATE, chains closed, ghosts.
 //! Run: `cargo run --release -p smartrob-explore --example consistency -- [SEEDS] [WORLD…]`
-//! (default seeds 1–2 on the five teaching worlds).
+//! (SEEDS: a count N for seeds 1–N, or a list like 5,15,16; default seeds 1–2 on the five
+//! teaching worlds).
 
 use smartrob_explore::{run_exploration, RunConfig};
 use smartrob_sim::{Realism, SimConfig, World};
@@ -10,7 +11,14 @@ use smartrob_slam::filter::FilterKind;
 
 fn main() {
     let mut args = std::env::args().skip(1);
-    let seeds: u64 = args.next().and_then(|s| s.parse().ok()).unwrap_or(2);
+    // SEEDS: a count N (seeds 1–N) or a comma-separated list.
+    let seed_arg = args.next().unwrap_or_else(|| "2".to_string());
+    let seed_list: Vec<u64> = if seed_arg.contains(',') {
+        seed_arg.split(',').filter_map(|s| s.trim().parse().ok()).collect()
+    } else {
+        (1..=seed_arg.parse().unwrap_or(2)).collect()
+    };
+    let seeds = seed_list.len();
     let mut worlds: Vec<String> = args.collect();
     if worlds.is_empty() {
         worlds = ["lab_simple", "lab_complex", "two_rooms", "corridor_loop", "angled"].map(String::from).to_vec();
@@ -21,7 +29,7 @@ fn main() {
                 let world = World::from_file(std::path::Path::new(&format!("worlds/{name}.toml"))).expect("world");
                 let (mut inside, mut mean, mut ate, mut closed, mut ghosts, mut precision) =
                     (0.0, 0.0, 0.0f64, 0, 0, 1.0f64);
-                for seed in 1..=seeds {
+                for &seed in &seed_list {
                     let mut config = RunConfig::new(seed, filter);
                     config.sim = SimConfig::preset(Realism::Lms200);
                     config.compensate = compensate;

@@ -15,7 +15,7 @@ use crate::output::OutputError;
 use crate::pipeline::odometry::OdometryPreprocessor;
 use crate::pipeline::process::{Conditioning, FrameTruth, Pipeline, PipelineConfig, UpdateSpacing};
 use crate::pipeline::record::{Ended, RunRecord, Source};
-use crate::pipeline::run::DEFAULT_SNAPSHOT_EVERY;
+use crate::pipeline::run::{SensorCompensation, DEFAULT_SNAPSHOT_EVERY};
 use smartrob_slam::extraction::ExtractionConfig;
 use smartrob_slam::filter::{GatingConfig, NewLineConfig, RecoveryConfig, SlamConfig};
 use smartrob_slam::log::{open_log, LogError, LogOptions};
@@ -131,17 +131,11 @@ impl LogRunConfig {
 
     /// The pipeline settings for a real log, or for a log recorded by `smartrob explore --record`
     /// (`recorded`): the online run's settings, so that the replay reproduces it bit for bit.
-    fn pipeline(&self, recorded: bool) -> PipelineConfig {
-        if recorded {
-            PipelineConfig {
-                extraction: ExtractionConfig::default(),
-                slam: SlamConfig { filter: self.slam.filter, ..SlamConfig::default() },
-                spacing: UpdateSpacing::EveryFrame,
-                conditioning: None,
-                odometry: None,
-                extra_odometry_noise: None,
-                keep_scan_points: true,
-            }
+    /// A recorded log's `compensation` comes from its `PARAM`s.
+    fn pipeline(&self, recorded: Option<SensorCompensation>) -> PipelineConfig {
+        if let Some(compensation) = recorded {
+            let slam = SlamConfig { filter: self.slam.filter, ..SlamConfig::default() };
+            compensation.pipeline(ExtractionConfig::default(), slam, true)
         } else {
             PipelineConfig {
                 extraction: self.extraction.clone(),
@@ -173,6 +167,14 @@ pub enum LogRunError {
     /// Writing the per-step record failed.
     #[error(transparent)]
     Output(#[from] OutputError),
+    /// A recorded log's `PARAM` cannot be used.
+    #[error("{path}: {reason}")]
+    Param {
+        /// The log.
+        path: PathBuf,
+        /// What is wrong with which parameter.
+        reason: String,
+    },
 }
 
 /// Runs the line-feature EKF over a whole log. `progress` gets the number of scans done.
@@ -212,7 +214,13 @@ pub fn run_log(path: &Path, config: &LogRunConfig, progress: &mut dyn FnMut(usiz
         let pipeline = match &mut pipeline {
             Some(p) => p,
             None => {
-                let recorded = reader.params().contains_key(RECORDED_PARAM);
+                let recorded = match reader.params().contains_key(RECORDED_PARAM) {
+                    true => Some(
+                        SensorCompensation::from_params(reader.params())
+                            .map_err(|reason| LogRunError::Param { path: path.to_path_buf(), reason })?,
+                    ),
+                    false => None,
+                };
                 let header = config.steps.as_ref().map(|steps| {
                     let header = StepsHeader {
                         format: STEPS_FORMAT.to_string(),
@@ -245,7 +253,7 @@ pub fn run_log(path: &Path, config: &LogRunConfig, progress: &mut dyn FnMut(usiz
     let skipped = reader.skipped();
     let pipeline = match pipeline {
         Some(p) => p,
-        None => Pipeline::new(config.pipeline(false), &name, source(0, [0.0; 2]), None)?,
+        None => Pipeline::new(config.pipeline(None), &name, source(0, [0.0; 2]), None)?,
     };
     let calibration = pipeline.calibration();
     let mut run = pipeline.finish(ended, source(skipped, calibration), None)?;

@@ -97,19 +97,93 @@ impl SensorCompensation {
         let range_bias_sigma = laser.range_bias.map_or(0.0, |b| b.max / 3f64.sqrt());
         SensorCompensation { scan_delay, odometry_noise, range_bias_sigma }
     }
+
+    /// The `PARAM`s a recorded log carries so that its replay compensates as the online run did
+    /// (numbers in Rust's round-trip form; none for [`SensorCompensation::NONE`]).
+    #[must_use]
+    pub fn to_params(&self) -> Vec<(&'static str, String)> {
+        let mut params = Vec::new();
+        if self.scan_delay != 0.0 {
+            params.push((PARAM_SCAN_DELAY, format!("{:?}", self.scan_delay)));
+        }
+        if let Some(m) = self.odometry_noise {
+            let v = [m.sigma_per_metre, m.sigma_turn_per_metre, m.sigma_per_radian];
+            params.push((PARAM_ODOMETRY_NOISE, v.map(|x| format!("{x:?}")).join(",")));
+        }
+        if self.range_bias_sigma != 0.0 {
+            params.push((PARAM_RANGE_BIAS_SIGMA, format!("{:?}", self.range_bias_sigma)));
+        }
+        params
+    }
+
+    /// The compensation a recorded log's `PARAM`s give ([`SensorCompensation::to_params`]);
+    /// [`SensorCompensation::NONE`] where they are absent.
+    ///
+    /// # Errors
+    /// A value that is not a finite non-negative number (or three of them, for the odometry
+    /// noise): the parameter's name and the value.
+    pub fn from_params(params: &std::collections::BTreeMap<String, String>) -> Result<SensorCompensation, String> {
+        let number = |name: &str, text: &str| {
+            text.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite() && *v >= 0.0)
+                .ok_or_else(|| format!("PARAM {name} `{text}` is not a non-negative number"))
+        };
+        let mut c = SensorCompensation::NONE;
+        if let Some(v) = params.get(PARAM_SCAN_DELAY) {
+            c.scan_delay = number(PARAM_SCAN_DELAY, v)?;
+        }
+        if let Some(v) = params.get(PARAM_RANGE_BIAS_SIGMA) {
+            c.range_bias_sigma = number(PARAM_RANGE_BIAS_SIGMA, v)?;
+        }
+        if let Some(v) = params.get(PARAM_ODOMETRY_NOISE) {
+            let parts: Vec<&str> = v.split(',').collect();
+            let [a, b, t] = parts[..] else {
+                return Err(format!("PARAM {PARAM_ODOMETRY_NOISE} `{v}` is not three comma-separated numbers"));
+            };
+            c.odometry_noise = Some(OdometryNoiseModel {
+                sigma_per_metre: number(PARAM_ODOMETRY_NOISE, a)?,
+                sigma_turn_per_metre: number(PARAM_ODOMETRY_NOISE, b)?,
+                sigma_per_radian: number(PARAM_ODOMETRY_NOISE, t)?,
+                sigma_floor: [0.0; 3],
+            });
+        }
+        Ok(c)
+    }
+
+    /// The pipeline of a simulated run (or of its recorded log's replay) with this compensation.
+    #[must_use]
+    pub fn pipeline(&self, extraction: ExtractionConfig, slam: SlamConfig, keep_scan_points: bool) -> PipelineConfig {
+        PipelineConfig {
+            extraction,
+            slam,
+            spacing: UpdateSpacing::EveryFrame,
+            conditioning: (self.range_bias_sigma > 0.0)
+                .then_some(Conditioning { min_points: 0, sigma_floor: [0.0, self.range_bias_sigma] }),
+            odometry: (self.scan_delay > 0.0).then(|| OdometryPreprocessor::new(self.scan_delay, 0.0)),
+            extra_odometry_noise: self.odometry_noise,
+            keep_scan_points,
+        }
+    }
 }
 
+/// `PARAM` of a recorded log: [`SensorCompensation::scan_delay`].
+const PARAM_SCAN_DELAY: &str = "smartrob_scan_delay";
+/// `PARAM` of a recorded log: [`SensorCompensation::odometry_noise`] (three σ rates).
+const PARAM_ODOMETRY_NOISE: &str = "smartrob_odometry_noise";
+/// `PARAM` of a recorded log: [`SensorCompensation::range_bias_sigma`].
+const PARAM_RANGE_BIAS_SIGMA: &str = "smartrob_range_bias_sigma";
+
 impl RunConfig {
-    /// Defaults with the given seed and filter. The simulator runs the `ideal` realism preset:
-    /// under `lms200` the filter is not yet consistent (it models neither the scan latency nor
-    /// the systematic odometry errors; mean pose NEES ≈ 950), so that preset is opt-in
-    /// (`sim: SimConfig::preset(Realism::Lms200)`, `--realism lms200`).
+    /// Defaults with the given seed and filter: the `lms200` realism preset, which the SLAM side
+    /// compensates as documented ([`SensorCompensation`]); `sim: SimConfig::preset(Realism::Ideal)`
+    /// gives the ideal sensor and odometry (`--realism ideal`).
     #[must_use]
     pub fn new(seed: u64, filter: FilterKind) -> Self {
         RunConfig {
             seed,
             max_time: 1200.0,
-            sim: SimConfig::preset(Realism::Ideal),
+            sim: SimConfig::preset(Realism::Lms200),
             extraction: ExtractionConfig::default(),
             slam: SlamConfig { filter, ..SlamConfig::default() },
             explorer: ExplorerConfig::default(),
@@ -172,10 +246,17 @@ pub fn run_exploration(
     let world_to_map = map_to_world.inverse();
     let wheel_separation = sim.config().robot.wheel_separation;
     let truth = ground_truth(world);
+    let compensation =
+        if config.compensate { SensorCompensation::from_sim(&config.sim) } else { SensorCompensation::NONE };
     let mut recorder = match &config.record {
         Some(path) => {
-            let file = std::fs::File::create(path).map_err(|source| RunError::Record { path: path.clone(), source })?;
-            Some((path.clone(), LogWriter::new(std::io::BufWriter::new(file))))
+            let record_error = |source| RunError::Record { path: path.clone(), source };
+            let file = std::fs::File::create(path).map_err(record_error)?;
+            let mut writer = LogWriter::new(std::io::BufWriter::new(file));
+            for (name, value) in compensation.to_params() {
+                writer = writer.with_param(name, &value).map_err(record_error)?;
+            }
+            Some((path.clone(), writer))
         }
         None => None,
     };
@@ -208,18 +289,7 @@ pub fn run_exploration(
         };
         (path.as_path(), header)
     });
-    let compensation =
-        if config.compensate { SensorCompensation::from_sim(&config.sim) } else { SensorCompensation::NONE };
-    let pipeline_config = PipelineConfig {
-        extraction: config.extraction.clone(),
-        slam: config.slam,
-        spacing: UpdateSpacing::EveryFrame,
-        conditioning: (compensation.range_bias_sigma > 0.0)
-            .then_some(Conditioning { min_points: 0, sigma_floor: [0.0, compensation.range_bias_sigma] }),
-        odometry: (compensation.scan_delay > 0.0).then(|| OdometryPreprocessor::new(compensation.scan_delay, 0.0)),
-        extra_odometry_noise: compensation.odometry_noise,
-        keep_scan_points: false,
-    };
+    let pipeline_config = compensation.pipeline(config.extraction.clone(), config.slam, false);
     let source = |distance| Source::Simulated { seed: config.seed, map_to_world, truth: truth.clone(), distance };
     let mut pipeline = Pipeline::new(pipeline_config, &world.name, source(0.0), steps_header)?;
 

@@ -15,6 +15,8 @@ const HOST: &str = "smartrob";
 pub struct LogWriter<W: Write> {
     out: W,
     header_written: bool,
+    /// Extra `PARAM` lines of the header.
+    params: Vec<(String, String)>,
     frames: usize,
     line: String,
 }
@@ -72,7 +74,24 @@ impl<W: Write> LogWriter<W> {
     /// A writer into `out`; the header is written with the first frame (or by
     /// [`LogWriter::finish`]).
     pub fn new(out: W) -> Self {
-        LogWriter { out, header_written: false, frames: 0, line: String::new() }
+        LogWriter { out, header_written: false, frames: 0, line: String::new(), params: Vec::new() }
+    }
+
+    /// Also writes `PARAM name value` in the header (each a single token without whitespace,
+    /// for the reader's [`crate::log::LogReader::params`]).
+    ///
+    /// # Errors
+    /// [`io::ErrorKind::InvalidInput`] for an empty name or value, or one with whitespace.
+    pub fn with_param(mut self, name: &str, value: &str) -> io::Result<Self> {
+        let token = |t: &str| !t.is_empty() && !t.chars().any(char::is_whitespace);
+        if !token(name) || !token(value) {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidInput,
+                format!("PARAM `{name}` `{value}`: not one token each"),
+            ));
+        }
+        self.params.push((name.to_string(), value.to_string()));
+        Ok(self)
     }
 
     /// Frames written so far.
@@ -105,6 +124,10 @@ impl<W: Write> LogWriter<W> {
              PARAM smartrob_log_version 1 0.0 {HOST} 0.0\n",
             version = env!("CARGO_PKG_VERSION"),
         );
+        let mut text = text;
+        for (name, value) in &self.params {
+            text.push_str(&format!("PARAM {name} {value} 0.0 {HOST} 0.0\n"));
+        }
         self.out.write_all(text.as_bytes())
     }
 
