@@ -1,9 +1,12 @@
-//! The SLAM front door: one [`Slam`] interface over two estimators of the stochastic map, the
-//! full EKF ([`FilterKind::Full`]) and the SmartROB-2 paper's simplified EKF
-//! ([`FilterKind::Simplified`]), with data association ([`Association`]), map maintenance and
-//! an [`UpdateReport`] per update. Configuration: [`SlamConfig`].
+//! The SLAM front door: one [`Slam`] interface over three estimators of the map, the full EKF
+//! ([`FilterKind::Full`]), the SmartROB-2 paper's simplified EKF ([`FilterKind::Simplified`])
+//! and a Rao-Blackwellised particle filter over line maps ([`FilterKind::Particle`], the
+//! paper's outlook; see [`ParticleConfig`]), with data association ([`Association`]), map
+//! maintenance and an [`UpdateReport`] per update. Configuration: [`SlamConfig`].
 //!
-//! One update ([`Slam::update`]) does, in order:
+//! The particle filter runs the same steps per particle, without cross-covariances, and
+//! reports its best particle (crate-private module `particle`). One EKF update
+//! ([`Slam::update`]) does, in order:
 //! 1. **Gating.** For every observation and map line, the innovation of the observed (α, r)
 //!    against the predicted line-in-robot (observation model [`Line::to_child`](crate::geometry::Line::to_child)), its covariance
 //!    S = H P Hᵀ + R (with the robot–line cross term in the full filter) and the NIS νᵀS⁻¹ν,
@@ -43,7 +46,10 @@ mod simplified;
 pub use config::*;
 pub use report::{MapChange, ObservationOutcome, RejectReason, UpdateReport};
 
+pub(crate) use beams::BeamIndex;
 pub(crate) use estimator::{observation_model, Estimator, NotPositiveDefinite, Pairing};
+pub(crate) use gating::{along_line_sigma, observation_is_valid};
+pub(crate) use maintenance::{grow_by_pieces, support_pieces, support_points};
 
 use crate::association::chi2_quantile;
 use crate::chain::{build_chains, Chain};
@@ -51,13 +57,150 @@ use crate::features::Extraction;
 use crate::geometry::Pose2;
 use crate::map::{Feature, LineId, MapLine, SegmentExtent};
 use crate::sensor::OdometryIncrement;
-use maintenance::{grow_by_pieces, support_pieces, support_points};
+use crate::particle::ParticleSlam;
 use nalgebra::Matrix3;
 use std::collections::BTreeSet;
 
-/// SLAM over line features: pose and stochastic map, one interface over both filters.
+/// SLAM over line features: pose and map, one interface over the three filters.
 #[derive(Debug, Clone)]
 pub struct Slam {
+    backend: Backend,
+}
+
+/// The filter behind a [`Slam`].
+#[derive(Debug, Clone)]
+enum Backend {
+    Ekf(Box<EkfSlam>),
+    Particle(Box<ParticleSlam>),
+}
+
+/// Calls `$method` on whichever filter runs.
+macro_rules! dispatch {
+    ($self:ident . $method:ident ( $($arg:expr),* )) => {
+        match &$self.backend {
+            Backend::Ekf(f) => f.$method($($arg),*),
+            Backend::Particle(f) => f.$method($($arg),*),
+        }
+    };
+}
+
+impl Slam {
+    /// A map with the robot at its origin with zero covariance, and no lines.
+    #[must_use]
+    pub fn new(config: SlamConfig) -> Slam {
+        let backend = match config.filter {
+            FilterKind::Full | FilterKind::Simplified => Backend::Ekf(Box::new(EkfSlam::new(config))),
+            FilterKind::Particle => Backend::Particle(Box::new(ParticleSlam::new(config))),
+        };
+        Slam { backend }
+    }
+
+    /// The configuration it runs with.
+    #[must_use]
+    pub fn config(&self) -> &SlamConfig {
+        match &self.backend {
+            Backend::Ekf(f) => &f.config,
+            Backend::Particle(f) => f.config(),
+        }
+    }
+
+    /// Number of updates so far.
+    #[must_use]
+    pub fn step(&self) -> u64 {
+        dispatch!(self.step())
+    }
+
+    /// Number of map lines (of the best particle, for the particle filter).
+    #[must_use]
+    pub fn num_lines(&self) -> usize {
+        dispatch!(self.num_lines())
+    }
+
+    /// Moves the robot by an odometry increment (the pose at the later instant in the robot
+    /// frame at the earlier one) with its covariance. An increment with non-finite numbers is
+    /// ignored; the covariance is symmetrised.
+    pub fn predict(&mut self, odometry: &OdometryIncrement) {
+        let q = odometry.covariance;
+        if !odometry.delta.is_finite() || q.iter().any(|v| !v.is_finite()) {
+            return;
+        }
+        let q = (q + q.transpose()) * 0.5;
+        match &mut self.backend {
+            Backend::Ekf(f) => f.estimator.predict(odometry.delta, &q),
+            Backend::Particle(f) => f.predict(odometry, &q),
+        }
+    }
+
+    /// The robot pose in the map frame (the best particle's, for the particle filter).
+    #[must_use]
+    pub fn pose(&self) -> Pose2 {
+        dispatch!(self.pose())
+    }
+
+    /// The robot pose covariance (x, y, φ). For the particle filter, the weighted spread of the
+    /// cloud (each particle's prediction covariance plus its offset from the weighted mean).
+    #[must_use]
+    pub fn pose_covariance(&self) -> Matrix3<f64> {
+        dispatch!(self.pose_covariance())
+    }
+
+    /// The joint covariance of the state (x, y, φ, then α and r of every line in id order),
+    /// symmetric, `3 + 2·num_lines` square. The simplified filter's robot–line and line–line
+    /// blocks are zero: it neglects them. The particle filter's are zero too (given the
+    /// trajectory its lines are independent): its pose block and each line's own 2×2.
+    #[must_use]
+    pub fn state_covariance(&self) -> nalgebra::DMatrix<f64> {
+        dispatch!(self.state_covariance())
+    }
+
+    /// The particle cloud behind the estimate, as (pose, normalised weight): empty for the EKF
+    /// filters, which keep one Gaussian.
+    #[must_use]
+    pub fn particle_cloud(&self) -> Vec<(Pose2, f64)> {
+        match &self.backend {
+            Backend::Ekf(_) => Vec::new(),
+            Backend::Particle(f) => f.particle_cloud(),
+        }
+    }
+
+    /// All map lines, sorted by id (the best particle's, for the particle filter).
+    #[must_use]
+    pub fn lines(&self) -> Vec<MapLine> {
+        dispatch!(self.lines())
+    }
+
+    /// One map line, `None` if the id does not (or no longer) exist.
+    #[must_use]
+    pub fn line(&self, id: LineId) -> Option<MapLine> {
+        dispatch!(self.line(id))
+    }
+
+    /// The pairs of lines that extracted corners linked (smaller id first).
+    #[must_use]
+    pub fn corner_links(&self) -> Vec<(LineId, LineId)> {
+        dispatch!(self.corner_links())
+    }
+
+    /// The chains of map segments and their open ends ([`build_chains`] with
+    /// [`SlamConfig::chain`] and the corner links).
+    #[must_use]
+    pub fn chains(&self) -> Vec<Chain> {
+        dispatch!(self.chains())
+    }
+
+    /// Associates the extraction with the map, updates the filter and maintains the map.
+    /// See the module documentation for the steps.
+    pub fn update(&mut self, extraction: &Extraction) -> UpdateReport {
+        match &mut self.backend {
+            Backend::Ekf(f) => f.update(extraction),
+            Backend::Particle(f) => f.update(extraction),
+        }
+    }
+}
+
+/// The EKF behind [`Slam`] for [`FilterKind::Full`] and [`FilterKind::Simplified`].
+#[derive(Debug, Clone)]
+pub(crate) struct EkfSlam {
     config: SlamConfig,
     estimator: Box<dyn Estimator>,
     /// Parallel to the estimator's slots, sorted by id.
@@ -81,16 +224,14 @@ fn probability(p: f64, fallback: f64) -> f64 {
     }
 }
 
-impl Slam {
-    /// A map with the robot at its origin with zero covariance, and no lines.
-    #[must_use]
-    pub fn new(config: SlamConfig) -> Slam {
+impl EkfSlam {
+    fn new(config: SlamConfig) -> EkfSlam {
         let estimator: Box<dyn Estimator> = match config.filter {
-            FilterKind::Full => Box::new(full::FullEkf::new()),
             FilterKind::Simplified => Box::new(simplified::SimplifiedEkf::new()),
+            FilterKind::Full | FilterKind::Particle => Box::new(full::FullEkf::new()),
         };
         let p = probability(config.gating.probability, 0.99);
-        Slam {
+        EkfSlam {
             config,
             estimator,
             features: Vec::new(),
@@ -103,12 +244,6 @@ impl Slam {
         }
     }
 
-    /// The configuration it runs with.
-    #[must_use]
-    pub fn config(&self) -> &SlamConfig {
-        &self.config
-    }
-
     /// Number of updates so far.
     #[must_use]
     pub fn step(&self) -> u64 {
@@ -119,18 +254,6 @@ impl Slam {
     #[must_use]
     pub fn num_lines(&self) -> usize {
         self.features.len()
-    }
-
-    /// Moves the robot by an odometry increment (the pose at the later instant in the robot
-    /// frame at the earlier one) with its covariance. An increment with non-finite numbers is
-    /// ignored; the covariance is symmetrised.
-    pub fn predict(&mut self, odometry: &OdometryIncrement) {
-        let q = odometry.covariance;
-        if !odometry.delta.is_finite() || q.iter().any(|v| !v.is_finite()) {
-            return;
-        }
-        let q = (q + q.transpose()) * 0.5;
-        self.estimator.predict(odometry.delta, &q);
     }
 
     /// The robot pose in the map frame.
@@ -166,13 +289,6 @@ impl Slam {
             }
         }
         (&p + p.transpose()) * 0.5
-    }
-
-    /// The particle cloud behind the estimate, as (pose, normalised weight): empty for the EKF
-    /// filters, which keep one Gaussian.
-    #[must_use]
-    pub fn particle_cloud(&self) -> Vec<(Pose2, f64)> {
-        Vec::new()
     }
 
     /// All map lines, sorted by id.

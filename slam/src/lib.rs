@@ -18,6 +18,7 @@ pub mod filter;
 pub mod geometry;
 pub mod log;
 pub mod map;
+mod particle;
 pub mod sensor;
 
 pub use features::{Corner, Extraction, LineObservation};

@@ -5,13 +5,13 @@ use nalgebra::Point2;
 
 /// The scan points sorted by bearing from the robot origin, for "what does the beam toward
 /// this point hit" queries.
-pub(super) struct BeamIndex {
+pub(crate) struct BeamIndex {
     /// (bearing, range), sorted by bearing.
     beams: Vec<(f64, f64)>,
 }
 
 impl BeamIndex {
-    pub(super) fn new(points: &[Point2<f64>]) -> Self {
+    pub(crate) fn new(points: &[Point2<f64>]) -> Self {
         let mut beams: Vec<(f64, f64)> = points
             .iter()
             .filter(|p| p.x.is_finite() && p.y.is_finite())
@@ -22,7 +22,7 @@ impl BeamIndex {
     }
 
     /// The range of the point nearest in bearing to `bearing`, if within `tolerance`.
-    pub(super) fn range_at(&self, bearing: f64, tolerance: f64) -> Option<f64> {
+    pub(crate) fn range_at(&self, bearing: f64, tolerance: f64) -> Option<f64> {
         if self.beams.is_empty() {
             return None;
         }

@@ -17,6 +17,14 @@ pub enum FilterKind {
     Full,
     /// The paper's simplified EKF: robot 3×3 and one 2×2 per line, no cross terms.
     Simplified,
+    /// Rao-Blackwellised particle filter (FastSLAM 2.0): each particle a pose and its own map
+    /// of independent 2×2 line EKFs, with its own data association ([`ParticleConfig`]).
+    Particle,
+}
+
+impl FilterKind {
+    /// Every kind, in the order of tables and comparisons.
+    pub const ALL: [FilterKind; 3] = [FilterKind::Full, FilterKind::Simplified, FilterKind::Particle];
 }
 
 /// Which data association runs in [`Slam::update`](super::Slam::update).
@@ -44,7 +52,8 @@ impl FromStr for FilterKind {
         match s {
             "full" => Ok(FilterKind::Full),
             "simplified" => Ok(FilterKind::Simplified),
-            _ => Err(ParseKindError { what: "filter", given: s.to_owned(), valid: "full, simplified" }),
+            "particle" => Ok(FilterKind::Particle),
+            _ => Err(ParseKindError { what: "filter", given: s.to_owned(), valid: "full, simplified, particle" }),
         }
     }
 }
@@ -54,6 +63,7 @@ impl fmt::Display for FilterKind {
         f.write_str(match self {
             FilterKind::Full => "full",
             FilterKind::Simplified => "simplified",
+            FilterKind::Particle => "particle",
         })
     }
 }
@@ -105,6 +115,32 @@ pub struct SlamConfig {
     pub jcbb: JcbbConfig,
     /// Rules for [`Slam::chains`](super::Slam::chains).
     pub chain: ChainConfig,
+    /// The particle filter ([`FilterKind::Particle`] only).
+    pub particle: ParticleConfig,
+}
+
+/// The particle filter of [`FilterKind::Particle`]. It reads the gates, new-line, merge, drop
+/// and recovery settings of [`SlamConfig`] as the EKF does, per particle; association is
+/// always nearest neighbour (the particles carry the alternatives that JCBB would weigh).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParticleConfig {
+    /// Number of particles (default 30; at least 1 is used).
+    pub particles: usize,
+    /// Seed of the filter's random draws (pose samples, resampling; rand's xoshiro256++,
+    /// which is reproducible across platforms), default 1: the same seed and inputs give the
+    /// same estimate, bit for bit, on the same build.
+    pub seed: u64,
+    /// Resample when the effective sample size N_eff = 1/Σw² falls below this fraction of the
+    /// particle count (default 0.5; 0 never resamples, 1 resamples at every update).
+    pub resample_threshold: f64,
+    /// Cell of the per-particle spatial index of lines, metres (default 2.0).
+    pub cell_size: f64,
+}
+
+impl Default for ParticleConfig {
+    fn default() -> Self {
+        ParticleConfig { particles: 30, seed: 1, resample_threshold: 0.5, cell_size: 2.0 }
+    }
 }
 
 /// Gating of observations against map lines (step 1 of the update).
@@ -277,14 +313,14 @@ mod tests {
 
     #[test]
     fn kinds_parse_and_print() {
-        for kind in [FilterKind::Full, FilterKind::Simplified] {
+        for kind in FilterKind::ALL {
             assert_eq!(kind.to_string().parse::<FilterKind>(), Ok(kind));
         }
         for a in [Association::NearestNeighbour, Association::Jcbb] {
             assert_eq!(a.to_string().parse::<Association>(), Ok(a));
         }
         let err = "ekf".parse::<FilterKind>().unwrap_err().to_string();
-        assert_eq!(err, "unknown filter 'ekf' (valid: full, simplified)");
+        assert_eq!(err, "unknown filter 'ekf' (valid: full, simplified, particle)");
         let err = "x".parse::<Association>().unwrap_err().to_string();
         assert!(err.contains("nn, jcbb"), "{err}");
     }

@@ -3,7 +3,7 @@
 //! neighbour or JCBB over the gated pairs.
 
 use super::estimator::CovarianceView;
-use super::{Association, RejectReason, Slam, UpdateReport};
+use super::{Association, EkfSlam, RejectReason, UpdateReport};
 use crate::association::{self, Candidate};
 use crate::features::LineObservation;
 use crate::geometry::{Line, Pose2, Segment};
@@ -20,7 +20,7 @@ struct PredictedLine {
     hph: Matrix2<f64>,
 }
 
-pub(super) fn observation_is_valid(obs: &LineObservation) -> bool {
+pub(crate) fn observation_is_valid(obs: &LineObservation) -> bool {
     let c = obs.covariance;
     obs.line.alpha.is_finite()
         && obs.line.r.is_finite()
@@ -32,7 +32,7 @@ pub(super) fn observation_is_valid(obs: &LineObservation) -> bool {
         && obs.endpoints.iter().all(|p| p.x.is_finite() && p.y.is_finite())
 }
 
-impl Slam {
+impl EkfSlam {
     /// Gating (step 1) and association (step 2): the candidates of every observation and the
     /// chosen one (an index into its candidates) or none.
     pub(super) fn associate(
@@ -170,7 +170,7 @@ impl Slam {
 
 /// σ along `line` of the observed endpoints moved into the map, from the pose uncertainty
 /// alone (the larger of the two ends): ∂p_map/∂pose = [I₂ | R·(−y, x)ᵀ].
-fn along_line_sigma(pose: Pose2, p_rr: &Matrix3<f64>, line: &Line, endpoints_in_robot: &Segment) -> f64 {
+pub(crate) fn along_line_sigma(pose: Pose2, p_rr: &Matrix3<f64>, line: &Line, endpoints_in_robot: &Segment) -> f64 {
     let d = line.direction();
     let rot = pose.rotation();
     endpoints_in_robot

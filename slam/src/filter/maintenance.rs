@@ -5,14 +5,14 @@
 //! stretches its scan points cover.
 
 use super::beams::BeamIndex;
-use super::{MapChange, RejectReason, Slam, UpdateReport};
+use super::{EkfSlam, MapChange, RejectReason, UpdateReport};
 use crate::features::{Extraction, LineObservation};
 use crate::geometry::{Line, Pose2, Segment};
 use crate::map::{line_difference, Feature, LineId, MapLine, SegmentExtent};
 use nalgebra::{Matrix2, Point2};
 use std::collections::HashSet;
 
-impl Slam {
+impl EkfSlam {
     /// Appends [`MapChange::Updated`] for every line that existed before the update, still
     /// exists and whose state differs (bit for bit) from `before`.
     pub(super) fn report_updated(&self, before: &[MapLine], report: &mut UpdateReport) {
@@ -335,7 +335,7 @@ fn segments_near(a: Segment, b: Segment, reach: f64) -> bool {
 
 /// The scan points supporting each extracted segment (robot frame), from
 /// [`Extraction::point_segment`]; empty lists when the extraction did not label its points.
-pub(super) fn support_points(extraction: &Extraction) -> Vec<Vec<Point2<f64>>> {
+pub(crate) fn support_points(extraction: &Extraction) -> Vec<Vec<Point2<f64>>> {
     let mut support = vec![Vec::new(); extraction.segments.len()];
     for (p, label) in extraction.points.iter().zip(&extraction.point_segment) {
         if let Some(list) = label.and_then(|i| support.get_mut(i)) {
@@ -351,7 +351,7 @@ pub(super) fn support_points(extraction: &Extraction) -> Vec<Vec<Point2<f64>>> {
 /// (beams that returned nothing, or hit something nearer); a segment fitted across it (two
 /// collinear objects, or a wall and a pillar lined up with it) must not grow a map segment over
 /// it. `None` when fewer than two points are known (the extraction did not label them).
-pub(super) fn support_pieces(
+pub(crate) fn support_pieces(
     points_in_robot: &[Point2<f64>],
     line: Line,
     pose_map_robot: Pose2,
@@ -392,7 +392,7 @@ pub(super) fn support_pieces(
 
 /// `known` grown by the pieces that overlap it or leave at most `max_gap`, and by those next
 /// to what was added.
-pub(super) fn grow_by_pieces(known: SegmentExtent, pieces: &[SegmentExtent], max_gap: f64) -> SegmentExtent {
+pub(crate) fn grow_by_pieces(known: SegmentExtent, pieces: &[SegmentExtent], max_gap: f64) -> SegmentExtent {
     let mut grown = known;
     let mut used = vec![false; pieces.len()];
     loop {

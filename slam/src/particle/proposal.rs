@@ -1,0 +1,282 @@
+//! Per-particle data association and the FastSLAM 2.0 proposal (Montemerlo, Thrun, Koller &
+//! Wegbreit 2003).
+//!
+//! **Association** ([`associate`]): every valid observation against the lines of the
+//! particle's map near it (the spatial index), with the innovation covariance
+//! S = H_x Σ H_xᵀ + H_l P_l H_lᵀ + R at the particle's predicted pose (Σ the prediction's
+//! covariance since the last update, P_l the line's own 2×2), the χ²(2) gate and the
+//! segment-overlap test of the EKF (filter/gating.rs); nearest neighbour by NIS.
+//!
+//! **Proposal** ([`propose`]): the pose Gaussian N(μ, Σ) updated with the matched lines one by
+//! one in order of increasing NIS, an EKF step on the pose alone with the line's uncertainty
+//! as extra noise, Q = H_l P_l H_lᵀ + R ('Q_t' in the paper, eq. 12–14 for the proposal mean
+//! and covariance); a pairing whose NIS at the updated mean leaves the new-line gate is
+//! undone. The weight is the product of the predictive likelihoods of the pairings
+//! N(ν; 0, H_x Σ H_xᵀ + Q) (the paper's eq. 19, chained over the observations) and of a fixed
+//! floor per valid observation that paired nothing (the likelihood at the new-line gate).
+
+use super::map::LineMap;
+use crate::features::LineObservation;
+use crate::filter::{along_line_sigma, observation_model, RejectReason};
+use crate::geometry::{wrap_angle, Pose2};
+use crate::map::{flip_covariance, line_difference, LineId, SegmentExtent};
+use nalgebra::{Matrix2, Matrix3, Vector2};
+use std::f64::consts::PI;
+
+/// Gate thresholds and overlap tolerances of the association.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Gates {
+    /// χ²(2) match gate.
+    pub matched: f64,
+    /// χ²(2) new-line gate (≥ the match gate): above it an observation is a new wall.
+    pub new_line: f64,
+    /// [`GatingConfig::max_gap`](crate::filter::GatingConfig::max_gap), metres.
+    pub max_gap: f64,
+    /// [`GatingConfig::max_slack`](crate::filter::GatingConfig::max_slack), metres.
+    pub max_slack: f64,
+}
+
+/// What one observation paired with in one particle.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct ObservationMatch {
+    /// The line, innovation and NIS of the pairing.
+    pub matched: Option<(LineId, Vector2<f64>, f64)>,
+    /// Why it paired nothing.
+    pub rejected: Option<RejectReason>,
+    /// The gated lines (χ² and overlap) with their NIS, smallest first.
+    pub candidates: Vec<(LineId, f64)>,
+}
+
+impl ObservationMatch {
+    fn invalid() -> Self {
+        ObservationMatch { matched: None, rejected: Some(RejectReason::InvalidObservation), candidates: Vec::new() }
+    }
+}
+
+/// Nearest-neighbour association of every observation (`valid[i]` false: rejected as
+/// invalid) with the particle's map at pose `pose` with covariance `sigma`.
+pub(crate) fn associate(
+    map: &LineMap,
+    pose: Pose2,
+    sigma: &Matrix3<f64>,
+    observations: &[LineObservation],
+    valid: &[bool],
+    gates: &Gates,
+    scratch: &mut Vec<LineId>,
+) -> Vec<ObservationMatch> {
+    // Reach of the index query: the overlap tolerance plus the lateral pose uncertainty.
+    let position_sigma = sigma[(0, 0)].max(sigma[(1, 1)]).max(0.0).sqrt();
+    let reach = gates.max_gap + gates.max_slack + 3.0 * position_sigma.min(2.0) + 0.3;
+    observations
+        .iter()
+        .zip(valid)
+        .map(|(obs, &ok)| {
+            if !ok {
+                return ObservationMatch::invalid();
+            }
+            let ends_in_map = obs.endpoints.map(|p| pose.transform_point(p));
+            map.near(ends_in_map, reach, scratch);
+            let mut candidates: Vec<(LineId, Vector2<f64>, f64)> = Vec::new();
+            let (mut best_nis, mut best_no_overlap, mut near_miss) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+            for &id in scratch.iter() {
+                let Some(entry) = map.get(id) else { continue };
+                let (z_hat, jac) = entry.line.to_child(pose);
+                let (difference, flipped) = line_difference(z_hat, obs.line);
+                let innovation = -difference;
+                let noise = if flipped { flip_covariance(obs.covariance) } else { obs.covariance };
+                let s = jac.wrt_pose * sigma * jac.wrt_pose.transpose()
+                    + jac.wrt_line * entry.covariance * jac.wrt_line.transpose()
+                    + noise;
+                if innovation[0] * innovation[0] > gates.new_line * s[(0, 0)] {
+                    best_nis = best_nis.min(innovation[0] * innovation[0] / s[(0, 0)]);
+                    continue;
+                }
+                let s = (s + s.transpose()) * 0.5;
+                let Some(s_inv) = s.try_inverse() else { continue };
+                let nis = innovation.dot(&(s_inv * innovation));
+                if !nis.is_finite() || nis < 0.0 {
+                    continue;
+                }
+                best_nis = best_nis.min(nis);
+                if nis > gates.new_line {
+                    continue;
+                }
+                let seen = SegmentExtent::of_points(entry.line, ends_in_map[0], ends_in_map[1]);
+                let slack = (2.0 * along_line_sigma(pose, sigma, &entry.line, &obs.endpoints)).min(gates.max_slack);
+                let overlaps = seen.gap(entry.extent()) <= gates.max_gap + slack;
+                if nis > gates.matched {
+                    if overlaps {
+                        near_miss = near_miss.min(nis);
+                    }
+                    continue;
+                }
+                if !overlaps {
+                    best_no_overlap = best_no_overlap.min(nis);
+                    continue;
+                }
+                candidates.push((id, innovation, nis));
+            }
+            candidates.sort_by(|a, b| a.2.total_cmp(&b.2).then(a.0.cmp(&b.0)));
+            let rejected = if !candidates.is_empty() {
+                None
+            } else if near_miss.is_finite() {
+                Some(RejectReason::NearMiss { best_nis: near_miss })
+            } else if best_no_overlap.is_finite() {
+                Some(RejectReason::NoOverlap { best_nis: best_no_overlap })
+            } else if best_nis.is_finite() {
+                Some(RejectReason::OutsideGate { best_nis })
+            } else {
+                Some(RejectReason::NoCandidate)
+            };
+            ObservationMatch {
+                matched: candidates.first().copied(),
+                rejected,
+                candidates: candidates.iter().map(|c| (c.0, c.2)).collect(),
+            }
+        })
+        .collect()
+}
+
+/// The proposal distribution of one particle and its log-likelihood.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Proposal {
+    pub mean: Pose2,
+    pub covariance: Matrix3<f64>,
+    /// log p(z | x_{t−1}, map, u): the weight increment.
+    pub log_likelihood: f64,
+}
+
+/// ln N(ν; 0, S) for a 2-vector.
+fn log_gaussian(nis: f64, s: &Matrix2<f64>) -> f64 {
+    -0.5 * nis - (2.0 * PI).ln() - 0.5 * s.determinant().max(1e-300).ln()
+}
+
+/// The FastSLAM 2.0 proposal from the prior N(`pose`, `sigma`) and the pairings in `matches`
+/// (module documentation). Pairings undone because they left the new-line gate at the updated
+/// mean become [`RejectReason::NotJointlyCompatible`].
+pub(crate) fn propose(
+    map: &LineMap,
+    pose: Pose2,
+    sigma: &Matrix3<f64>,
+    observations: &[LineObservation],
+    matches: &mut [ObservationMatch],
+    gates: &Gates,
+) -> Proposal {
+    let mut order: Vec<usize> = (0..matches.len()).filter(|&i| matches[i].matched.is_some()).collect();
+    order.sort_by(|&a, &b| {
+        let nis = |i: usize| matches[i].matched.map_or(f64::INFINITY, |m| m.2);
+        nis(a).total_cmp(&nis(b)).then(a.cmp(&b))
+    });
+    let mut mean = pose;
+    let mut p = *sigma;
+    let mut log_likelihood = 0.0;
+    for i in order {
+        let Some((id, _, first_nis)) = matches[i].matched else { continue };
+        let Some(entry) = map.get(id) else { continue };
+        let obs = &observations[i];
+        let m = observation_model(mean, entry.line, obs.line, obs.covariance);
+        let q = m.h_line * entry.covariance * m.h_line.transpose() + m.noise;
+        let s = m.h_pose * p * m.h_pose.transpose() + q;
+        let s = (s + s.transpose()) * 0.5;
+        let nis = s.try_inverse().map(|inv| m.innovation.dot(&(inv * m.innovation)));
+        let (Some(nis), Some(s_inv)) = (nis, s.try_inverse()) else {
+            matches[i].matched = None;
+            matches[i].rejected = Some(RejectReason::NumericalFailure);
+            continue;
+        };
+        if !nis.is_finite() || nis > gates.new_line {
+            matches[i].matched = None;
+            matches[i].rejected = Some(RejectReason::NotJointlyCompatible { best_nis: first_nis });
+            continue;
+        }
+        log_likelihood += log_gaussian(nis, &s);
+        let gain = p * m.h_pose.transpose() * s_inv;
+        let step = gain * m.innovation;
+        mean = Pose2::new(mean.x + step[0], mean.y + step[1], wrap_angle(mean.phi + step[2]));
+        let i_kh = Matrix3::identity() - gain * m.h_pose;
+        let next = i_kh * p * i_kh.transpose() + gain * q * gain.transpose();
+        p = (next + next.transpose()) * 0.5;
+    }
+    for (i, out) in matches.iter().enumerate() {
+        if out.matched.is_none() && out.rejected != Some(RejectReason::InvalidObservation) {
+            log_likelihood += unmatched_log_likelihood(pose, sigma, &observations[i], gates.new_line);
+        }
+    }
+    Proposal { mean, covariance: p, log_likelihood }
+}
+
+/// The floor of an observation that paired nothing: ln N at NIS = the new-line gate, with
+/// S₀ = H_x Σ H_xᵀ + R of the observed line itself moved into the map.
+fn unmatched_log_likelihood(pose: Pose2, sigma: &Matrix3<f64>, obs: &LineObservation, gate: f64) -> f64 {
+    let (in_map, _) = obs.line.to_parent(pose);
+    let (_, jac) = in_map.to_child(pose);
+    let s = jac.wrt_pose * sigma * jac.wrt_pose.transpose() + obs.covariance;
+    log_gaussian(gate, &s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::{Line, Segment};
+    use crate::particle::map::MapEntry;
+    use nalgebra::Point2;
+
+    fn gates() -> Gates {
+        Gates { matched: 9.21, new_line: 18.4, max_gap: 0.25, max_slack: 0.25 }
+    }
+
+    fn observe(wall: [Point2<f64>; 2], pose: Pose2) -> LineObservation {
+        let [a, b] = wall.map(|p| pose.inverse_transform_point(p));
+        let line = Line::through(a, b).unwrap();
+        LineObservation {
+            line,
+            covariance: Matrix2::new(1e-4, 0.0, 0.0, 1e-4),
+            endpoints: Segment::new(line.project(a), line.project(b)),
+            num_points: 20,
+        }
+    }
+
+    /// Two perpendicular walls pull a proposal started 10 cm and 3° off back to the true pose,
+    /// and shrink its covariance.
+    #[test]
+    fn the_proposal_moves_the_pose_toward_the_observations() {
+        let walls = [
+            [Point2::new(3.0, -2.0), Point2::new(3.0, 2.0)],
+            [Point2::new(-2.0, 2.0), Point2::new(3.0, 2.0)],
+            [Point2::new(-2.0, -2.0), Point2::new(-2.0, 2.0)],
+        ];
+        let mut map = LineMap::new(2.0, 1);
+        for (k, w) in walls.iter().enumerate() {
+            let line = Line::through(w[0], w[1]).unwrap();
+            map.insert(LineId(k as u32), MapEntry::new(line, Matrix2::identity() * 1e-6, Segment::new(w[0], w[1]), 0));
+        }
+        let truth = Pose2::new(0.2, 0.1, 0.05);
+        let prior = Pose2::new(0.3, 0.0, 0.1);
+        let sigma = Matrix3::from_diagonal(&nalgebra::Vector3::new(0.01, 0.01, 0.003));
+        let obs: Vec<_> = walls.iter().map(|w| observe(*w, truth)).collect();
+        let mut matches = associate(&map, prior, &sigma, &obs, &[true; 3], &gates(), &mut Vec::new());
+        assert!(matches.iter().all(|m| m.matched.is_some()), "{matches:?}");
+        let p = propose(&map, prior, &sigma, &obs, &mut matches, &gates());
+        let error = (p.mean.x - truth.x).hypot(p.mean.y - truth.y);
+        assert!(error < 0.01 && (p.mean.phi - truth.phi).abs() < 0.003, "proposal mean {:?}", p.mean);
+        assert!(p.covariance.trace() < 0.01 * sigma.trace(), "{}", p.covariance);
+        assert!(p.log_likelihood.is_finite());
+        let min_eigen = p.covariance.symmetric_eigen().eigenvalues.min();
+        assert!(min_eigen > -1e-15, "{min_eigen}");
+    }
+
+    /// A NaN observation pairs nothing and adds no likelihood term.
+    #[test]
+    fn invalid_observations_pair_nothing() {
+        let map = LineMap::new(2.0, 1);
+        let obs = observe([Point2::new(1.0, -1.0), Point2::new(1.0, 1.0)], Pose2::IDENTITY);
+        let mut bad = obs;
+        bad.line.alpha = f64::NAN;
+        let mut matches =
+            associate(&map, Pose2::IDENTITY, &Matrix3::zeros(), &[bad], &[false], &gates(), &mut Vec::new());
+        assert_eq!(matches[0].rejected, Some(RejectReason::InvalidObservation));
+        let p = propose(&map, Pose2::IDENTITY, &Matrix3::zeros(), &[bad], &mut matches, &gates());
+        assert_eq!(p.log_likelihood, 0.0);
+        assert_eq!(p.mean, Pose2::IDENTITY);
+    }
+}
