@@ -57,6 +57,8 @@ enum FilterArg {
     Full,
     /// The paper's simplified EKF: no cross-covariances.
     Simplified,
+    /// Rao-Blackwellised particle filter over line maps (FastSLAM 2.0; --particles).
+    Particle,
 }
 
 impl From<FilterArg> for FilterKind {
@@ -64,6 +66,7 @@ impl From<FilterArg> for FilterKind {
         match f {
             FilterArg::Full => FilterKind::Full,
             FilterArg::Simplified => FilterKind::Simplified,
+            FilterArg::Particle => FilterKind::Particle,
         }
     }
 }

@@ -14,7 +14,7 @@ use smartrob_explore::pipeline::record::{ground_truth, verdict};
 use smartrob_explore::{run_exploration, EndReason, RunConfig};
 use smartrob_sim::generate::{generate_world, GenerateConfig, WorldKind};
 use smartrob_sim::{Realism, SimConfig, World};
-use smartrob_slam::filter::{FilterKind, SlamConfig};
+use smartrob_slam::filter::{FilterKind, ParticleConfig, SlamConfig};
 use smartrob_slam::log::LogOptions;
 use smartrob_slam::{OdometryNoiseModel, Pose2};
 use std::path::{Path, PathBuf};
@@ -27,8 +27,45 @@ pub enum BatchFilterArg {
     Full,
     /// Simplified EKF only.
     Simplified,
-    /// Both, on the same worlds and seeds.
+    /// Particle filter only.
+    Particle,
+    /// Full and simplified EKF, on the same worlds and seeds.
     Both,
+    /// All three filters, on the same worlds and seeds.
+    All,
+}
+
+/// `--particles N`: the particle count of `--filter particle`.
+#[derive(clap::Args, Debug, Clone, Copy)]
+pub struct ParticleArgs {
+    /// Particles of `--filter particle` (ignored by the EKFs).
+    #[arg(long, default_value_t = ParticleConfig::default().particles)]
+    particles: usize,
+}
+
+impl ParticleArgs {
+    fn check(self) -> Result<()> {
+        if self.particles == 0 || self.particles > 100_000 {
+            bail!("--particles must be between 1 and 100000, got {}", self.particles);
+        }
+        Ok(())
+    }
+
+    /// The particle count, and the filter's seed from the run's.
+    fn apply(self, slam: &mut SlamConfig, seed: Option<u64>) {
+        slam.particle.particles = self.particles;
+        if let Some(seed) = seed {
+            slam.particle.seed = seed;
+        }
+    }
+}
+
+/// "full EKF", "simplified EKF", "particle filter".
+fn filter_words(filter: FilterKind) -> String {
+    match filter {
+        FilterKind::Particle => "particle filter".to_string(),
+        f => format!("{f} EKF"),
+    }
 }
 
 /// Odometry error of the simulated robot (for runs harder than the defaults).
@@ -91,6 +128,8 @@ pub struct ExploreArgs {
     steps: bool,
     #[command(flatten)]
     odometry: OdometryArgs,
+    #[command(flatten)]
+    particles: ParticleArgs,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -130,6 +169,8 @@ pub struct BatchArgs {
     out: Option<PathBuf>,
     #[command(flatten)]
     odometry: OdometryArgs,
+    #[command(flatten)]
+    particles: ParticleArgs,
     /// No per-run lines on stderr.
     #[arg(long)]
     quiet: bool,
@@ -178,6 +219,8 @@ pub struct SlamArgs {
     /// Also write the per-step record steps.jsonl.gz into the output folder.
     #[arg(long)]
     steps: bool,
+    #[command(flatten)]
+    particles: ParticleArgs,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -238,7 +281,9 @@ pub fn explore(args: &ExploreArgs) -> Result<ExitCode> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-{filter}-{}", world.name, args.seed)));
+    args.particles.check()?;
     let mut config = RunConfig::new(args.seed, filter);
+    args.particles.apply(&mut config.slam, Some(args.seed));
     config.max_time = args.max_time;
     config.record.clone_from(&args.record);
     config.steps = args.steps.then(|| out.join(STEPS_FILE));
@@ -263,9 +308,9 @@ pub fn explore(args: &ExploreArgs) -> Result<ExitCode> {
         files.push(steps.clone());
     }
     say!(
-        "{}: {} EKF, seed {}: ended {} after {:.0} s simulated in {:.2} s ({:.0}× real time)",
+        "{}: {}, seed {}: ended {} after {:.0} s simulated in {:.2} s ({:.0}× real time)",
         world.name,
-        filter,
+        filter_words(filter),
         args.seed,
         run.ended,
         run.duration,
@@ -383,10 +428,14 @@ pub fn batch(args: &BatchArgs) -> Result<ExitCode> {
     let filters = match args.filter {
         BatchFilterArg::Full => vec![FilterKind::Full],
         BatchFilterArg::Simplified => vec![FilterKind::Simplified],
+        BatchFilterArg::Particle => vec![FilterKind::Particle],
         BatchFilterArg::Both => vec![FilterKind::Full, FilterKind::Simplified],
+        BatchFilterArg::All => FilterKind::ALL.to_vec(),
     };
+    args.particles.check()?;
     let configure = |seed: u64, filter: FilterKind| {
         let mut c = RunConfig::new(seed, filter);
+        args.particles.apply(&mut c.slam, Some(seed));
         c.max_time = args.max_time;
         args.odometry.apply(&mut c);
         c
@@ -433,6 +482,7 @@ pub fn slam(args: &SlamArgs) -> Result<ExitCode> {
             bail!("{flag} must be a positive number, got {value}");
         }
     }
+    args.particles.check()?;
     let defaults = LogRunConfig::default();
     let odometry_noise = OdometryNoiseModel {
         sigma_per_metre: args.odom_sigma_per_metre,
@@ -453,7 +503,11 @@ pub fn slam(args: &SlamArgs) -> Result<ExitCode> {
             odometry_noise,
             ..defaults.log
         },
-        slam: SlamConfig { filter, ..defaults.slam },
+        slam: {
+            let mut slam = SlamConfig { filter, ..defaults.slam };
+            args.particles.apply(&mut slam, None);
+            slam
+        },
         max_scans: args.max_scans,
         steps: args.steps.then(|| out.join(STEPS_FILE)),
         ..defaults
@@ -480,9 +534,9 @@ pub fn slam(args: &SlamArgs) -> Result<ExitCode> {
         _ => String::new(),
     };
     say!(
-        "{}: {} EKF over {} scans in {:.1} s ({:.0} scans/s, {} filter updates): {} lines{skipped}",
+        "{}: {} over {} scans in {:.1} s ({:.0} scans/s, {} filter updates): {} lines{skipped}",
         args.log.display(),
-        filter,
+        filter_words(filter),
         run.frames,
         run.wall_time,
         run.frames as f64 / run.wall_time.max(1e-9),

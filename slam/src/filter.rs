@@ -47,7 +47,7 @@ pub use config::*;
 pub use report::{MapChange, ObservationOutcome, RejectReason, UpdateReport};
 
 pub(crate) use beams::BeamIndex;
-pub(crate) use estimator::{observation_model, Estimator, NotPositiveDefinite, Pairing};
+pub(crate) use estimator::{observation_model, Estimator, NotPositiveDefinite, ObservationModel, Pairing};
 pub(crate) use gating::{along_line_sigma, observation_is_valid};
 pub(crate) use maintenance::{grow_by_pieces, support_pieces, support_points};
 

@@ -199,10 +199,13 @@ pub(crate) fn merge_touched(
     merges
 }
 
-/// The drop rule of [`DropConfig`] (its see-through part): a young line not matched in this
-/// update is removed when at least [`DropConfig::min_samples`] and [`DropConfig::fraction`] of
-/// its sample points that a beam points at are seen through (the beam's hit lies farther by
-/// more than [`DropConfig::margin`]). Returns the removed ids.
+/// The drop rule of [`DropConfig`]: a young line not matched in this update is removed when at
+/// least [`DropConfig::min_samples`] and [`DropConfig::fraction`] of its sample points that a
+/// beam points at are contradicted: seen through (the beam's hit lies farther by more than
+/// [`DropConfig::margin`]), or hit within the margin but within `explain_distance`
+/// ([`MergeConfig::duplicate_distance`]) of a better-observed line, nearer to it than to the
+/// suspect. Returns the removed ids.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn drop_seen_through(
     map: &mut LineMap,
     pose: Pose2,
@@ -210,6 +213,8 @@ pub(crate) fn drop_seen_through(
     max_range: f64,
     step: u64,
     config: &DropConfig,
+    explain_distance: f64,
+    scratch: &mut Vec<LineId>,
 ) -> Vec<LineId> {
     let suspects: Vec<LineId> = map
         .young()
@@ -227,6 +232,18 @@ pub(crate) fn drop_seen_through(
     for id in suspects {
         let Some(e) = map.get(id) else { continue };
         let [p, q] = e.segment.points();
+        // Better-observed lines near the suspect that could explain its scan points.
+        let mut explainers: Vec<(Line, SegmentExtent)> = Vec::new();
+        if explain_distance > 0.0 {
+            map.near(e.segment, config.margin + explain_distance, scratch);
+            for &o in scratch.iter() {
+                if let Some(f) = map.get(o) {
+                    if o != id && f.observations > e.observations {
+                        explainers.push((f.line, f.extent()));
+                    }
+                }
+            }
+        }
         let samples = (((q - p).norm() / 0.1).ceil() as usize).clamp(2, 50);
         let (mut through, mut looked) = (0usize, 0usize);
         for k in 0..=samples {
@@ -237,7 +254,21 @@ pub(crate) fn drop_seen_through(
             }
             if let Some(hit) = beams.range_at(in_robot.y.atan2(in_robot.x), 1.5f64.to_radians()) {
                 looked += 1;
-                through += usize::from(hit > range + config.margin);
+                if hit > range + config.margin {
+                    through += 1;
+                } else if (hit - range).abs() <= config.margin && !explainers.is_empty() {
+                    let hit_in_map = pose.transform_point(Point2::from(in_robot.coords * (hit / range)));
+                    let own = e.line.signed_distance(hit_in_map).abs();
+                    let explained = explainers.iter().any(|(line, extent)| {
+                        let d = line.signed_distance(hit_in_map).abs();
+                        let s = line.abscissa(hit_in_map);
+                        d <= explain_distance
+                            && d < own
+                            && s >= extent.start - explain_distance
+                            && s <= extent.end + explain_distance
+                    });
+                    through += usize::from(explained);
+                }
             }
         }
         if through >= config.min_samples && through as f64 >= config.fraction * looked as f64 {

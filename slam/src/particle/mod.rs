@@ -349,7 +349,16 @@ impl ParticleSlam {
         }
         let merged = maintenance::merge_touched(&mut p.map, &touched, &self.config.merge, self.merge_gate, scratch);
         if self.config.drop.max_observations > 0 && !extraction.points.is_empty() {
-            maintenance::drop_seen_through(&mut p.map, pose, beams, max_range, self.step, &self.config.drop);
+            maintenance::drop_seen_through(
+                &mut p.map,
+                pose,
+                beams,
+                max_range,
+                self.step,
+                &self.config.drop,
+                self.config.merge.duplicate_distance,
+                scratch,
+            );
         }
         ParticleOutcome { matches, created, too_short, merged, recovered }
     }
@@ -371,7 +380,7 @@ impl ParticleSlam {
                     nis: m.matched.map(|x| x.2),
                     rejected,
                     created,
-                    candidates: m.candidates.clone(),
+                    candidates: m.candidates(),
                 }
             })
             .collect();

@@ -8,16 +8,17 @@
 //! segment-overlap test of the EKF (filter/gating.rs); nearest neighbour by NIS.
 //!
 //! **Proposal** ([`propose`]): the pose Gaussian N(μ, Σ) updated with the matched lines one by
-//! one in order of increasing NIS, an EKF step on the pose alone with the line's uncertainty
-//! as extra noise, Q = H_l P_l H_lᵀ + R ('Q_t' in the paper, eq. 12–14 for the proposal mean
-//! and covariance); a pairing whose NIS at the updated mean leaves the new-line gate is
-//! undone. The weight is the product of the predictive likelihoods of the pairings
+//! one, an EKF step on the pose alone with the line's uncertainty as extra noise,
+//! Q = H_l P_l H_lᵀ + R ('Q_t' in the paper, eq. 12–14 for the proposal mean and covariance).
+//! The association is decided along the way: unambiguous observations first, and each further
+//! one against its gated candidates at the sharper proposal, so two parallel walls closer than
+//! the prior's gate are told apart by the walls already fused. The weight is the product of the predictive likelihoods of the pairings
 //! N(ν; 0, H_x Σ H_xᵀ + Q) (the paper's eq. 19, chained over the observations) and of a fixed
 //! floor per valid observation that paired nothing (the likelihood at the new-line gate).
 
 use super::map::LineMap;
 use crate::features::LineObservation;
-use crate::filter::{along_line_sigma, observation_model, RejectReason};
+use crate::filter::{along_line_sigma, observation_model, ObservationModel, RejectReason};
 use crate::geometry::{wrap_angle, Pose2};
 use crate::map::{flip_covariance, line_difference, LineId, SegmentExtent};
 use nalgebra::{Matrix2, Matrix3, Vector2};
@@ -43,13 +44,21 @@ pub(crate) struct ObservationMatch {
     pub matched: Option<(LineId, Vector2<f64>, f64)>,
     /// Why it paired nothing.
     pub rejected: Option<RejectReason>,
-    /// The gated lines (χ² and overlap) with their NIS, smallest first.
-    pub candidates: Vec<(LineId, f64)>,
+    /// The gated lines (χ² and overlap) with their innovation and NIS at the prior, smallest
+    /// NIS first.
+    pub gated: Vec<(LineId, Vector2<f64>, f64)>,
+}
+
+impl ObservationMatch {
+    /// The gated lines with their NIS, smallest first.
+    pub fn candidates(&self) -> Vec<(LineId, f64)> {
+        self.gated.iter().map(|c| (c.0, c.2)).collect()
+    }
 }
 
 impl ObservationMatch {
     fn invalid() -> Self {
-        ObservationMatch { matched: None, rejected: Some(RejectReason::InvalidObservation), candidates: Vec::new() }
+        ObservationMatch { matched: None, rejected: Some(RejectReason::InvalidObservation), gated: Vec::new() }
     }
 }
 
@@ -128,11 +137,7 @@ pub(crate) fn associate(
             } else {
                 Some(RejectReason::NoCandidate)
             };
-            ObservationMatch {
-                matched: candidates.first().copied(),
-                rejected,
-                candidates: candidates.iter().map(|c| (c.0, c.2)).collect(),
-            }
+            ObservationMatch { matched: candidates.first().copied(), rejected, gated: candidates }
         })
         .collect()
 }
@@ -151,9 +156,11 @@ fn log_gaussian(nis: f64, s: &Matrix2<f64>) -> f64 {
     -0.5 * nis - (2.0 * PI).ln() - 0.5 * s.determinant().max(1e-300).ln()
 }
 
-/// The FastSLAM 2.0 proposal from the prior N(`pose`, `sigma`) and the pairings in `matches`
-/// (module documentation). Pairings undone because they left the new-line gate at the updated
-/// mean become [`RejectReason::NotJointlyCompatible`].
+/// The FastSLAM 2.0 proposal from the prior N(`pose`, `sigma`) and the gated candidates in
+/// `matches`, associating as it goes: observations with one candidate first, then by their
+/// best NIS; each takes, among its candidates, the one with the smallest NIS at the proposal so
+/// far, if it passes the match gate there (else
+/// [`RejectReason::NotJointlyCompatible`]: neither fused nor a new line), and updates it.
 pub(crate) fn propose(
     map: &LineMap,
     pose: Pose2,
@@ -162,33 +169,40 @@ pub(crate) fn propose(
     matches: &mut [ObservationMatch],
     gates: &Gates,
 ) -> Proposal {
-    let mut order: Vec<usize> = (0..matches.len()).filter(|&i| matches[i].matched.is_some()).collect();
+    // Unambiguous observations first (one candidate), then by their best NIS at the prior.
+    let mut order: Vec<usize> = (0..matches.len()).filter(|&i| !matches[i].gated.is_empty()).collect();
     order.sort_by(|&a, &b| {
-        let nis = |i: usize| matches[i].matched.map_or(f64::INFINITY, |m| m.2);
-        nis(a).total_cmp(&nis(b)).then(a.cmp(&b))
+        let key = |i: usize| (matches[i].gated.len(), matches[i].gated[0].2);
+        let (ka, kb) = (key(a), key(b));
+        ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1)).then(a.cmp(&b))
     });
     let mut mean = pose;
     let mut p = *sigma;
     let mut log_likelihood = 0.0;
     for i in order {
-        let Some((id, _, first_nis)) = matches[i].matched else { continue };
-        let Some(entry) = map.get(id) else { continue };
         let obs = &observations[i];
-        let m = observation_model(mean, entry.line, obs.line, obs.covariance);
-        let q = m.h_line * entry.covariance * m.h_line.transpose() + m.noise;
-        let s = m.h_pose * p * m.h_pose.transpose() + q;
-        let s = (s + s.transpose()) * 0.5;
-        let nis = s.try_inverse().map(|inv| m.innovation.dot(&(inv * m.innovation)));
-        let (Some(nis), Some(s_inv)) = (nis, s.try_inverse()) else {
-            matches[i].matched = None;
-            matches[i].rejected = Some(RejectReason::NumericalFailure);
-            continue;
-        };
-        if !nis.is_finite() || nis > gates.new_line {
+        // Every candidate again at the proposal so far: the smallest NIS wins.
+        let mut best: Option<(usize, f64, ObservationModel, Matrix2<f64>, Matrix2<f64>)> = None;
+        for (k, &(id, _, _)) in matches[i].gated.iter().enumerate() {
+            let Some(entry) = map.get(id) else { continue };
+            let m = observation_model(mean, entry.line, obs.line, obs.covariance);
+            let q = m.h_line * entry.covariance * m.h_line.transpose() + m.noise;
+            let s = m.h_pose * p * m.h_pose.transpose() + q;
+            let s = (s + s.transpose()) * 0.5;
+            let Some(nis) = s.try_inverse().map(|inv| m.innovation.dot(&(inv * m.innovation))) else { continue };
+            if nis.is_finite() && best.as_ref().is_none_or(|b| nis < b.1) {
+                best = Some((k, nis, m, q, s));
+            }
+        }
+        let first_nis = matches[i].gated[0].2;
+        let Some((k, nis, m, q, s)) = best.filter(|b| b.1 <= gates.matched) else {
             matches[i].matched = None;
             matches[i].rejected = Some(RejectReason::NotJointlyCompatible { best_nis: first_nis });
             continue;
-        }
+        };
+        let Some(s_inv) = s.try_inverse() else { continue };
+        matches[i].matched = Some(matches[i].gated[k]);
+        matches[i].rejected = None;
         log_likelihood += log_gaussian(nis, &s);
         let gain = p * m.h_pose.transpose() * s_inv;
         let step = gain * m.innovation;
