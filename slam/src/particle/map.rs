@@ -113,6 +113,7 @@ impl LineMap {
     }
 
     /// True when both maps share the same line tree root (no line differs, nothing copied).
+    #[cfg(test)]
     pub fn shares_lines_with(&self, other: &LineMap) -> bool {
         self.lines.ptr_eq(&other.lines) && self.index.ptr_eq(&other.index)
     }
