@@ -56,8 +56,8 @@ use crate::chain::{build_chains, Chain};
 use crate::features::Extraction;
 use crate::geometry::Pose2;
 use crate::map::{Feature, LineId, MapLine, SegmentExtent};
-use crate::sensor::OdometryIncrement;
 use crate::particle::ParticleSlam;
+use crate::sensor::OdometryIncrement;
 use nalgebra::Matrix3;
 use std::collections::BTreeSet;
 

@@ -72,8 +72,8 @@ fn parallel_walls_closer_than_the_gate_leave_no_ghost_in_the_best_particle() {
         Pose2::new(0.0, 0.0, 0.0),
         Pose2::new(5.5, -0.8, 0.0),
         Pose2::new(6.5, 1.5, 1.57),
-        Pose2::new(5.0, 2.0, 3.14),
-        Pose2::new(0.0, 2.0, 3.14),
+        Pose2::new(5.0, 2.0, 3.1),
+        Pose2::new(0.0, 2.0, 3.1),
         Pose2::new(-1.0, 0.5, -1.57),
         Pose2::new(0.0, -1.0, 0.0),
     ];
@@ -219,4 +219,3 @@ fn invalid_observations_are_rejected_not_fused() {
     assert!(slam.lines().is_empty());
     assert!(slam.pose().is_finite() && slam.pose_covariance().iter().all(|v| v.is_finite()));
 }
-

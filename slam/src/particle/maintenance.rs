@@ -72,7 +72,11 @@ pub(crate) fn new_line(
     let extent = support_pieces(support, line, pose, max_gap)
         .and_then(|pieces| pieces.into_iter().max_by(|a, b| a.length().total_cmp(&b.length())))
         .unwrap_or_else(|| {
-            SegmentExtent::of_points(line, pose.transform_point(obs.endpoints[0]), pose.transform_point(obs.endpoints[1]))
+            SegmentExtent::of_points(
+                line,
+                pose.transform_point(obs.endpoints[0]),
+                pose.transform_point(obs.endpoints[1]),
+            )
         });
     MapEntry::new(line, (c + c.transpose()) * 0.5, extent.endpoints(line), step)
 }
@@ -172,7 +176,10 @@ pub(crate) fn merge_touched(
         let Some(a) = map.get(id) else { continue };
         map.near(a.segment, reach, scratch);
         let partner = scratch.iter().copied().find(|&o| {
-            o != id && map.get(o).is_some_and(|b| segments_near(a.segment, b.segment, reach) && same_wall(a, b, config, gate))
+            o != id
+                && map
+                    .get(o)
+                    .is_some_and(|b| segments_near(a.segment, b.segment, reach) && same_wall(a, b, config, gate))
         });
         let Some(other) = partner else { continue };
         let (ea, eb) = (a.clone(), map.get(other).cloned().unwrap_or_else(|| a.clone()));
@@ -222,8 +229,11 @@ pub(crate) fn drop_seen_through(
             map.get(*id).is_some_and(|e| {
                 e.last_seen_step < step
                     && e.observations <= config.max_observations
-                    && Segment::new(pose.inverse_transform_point(e.segment[0]), pose.inverse_transform_point(e.segment[1]))
-                        .distance_to_point(Point2::origin())
+                    && Segment::new(
+                        pose.inverse_transform_point(e.segment[0]),
+                        pose.inverse_transform_point(e.segment[1]),
+                    )
+                    .distance_to_point(Point2::origin())
                         < max_range
             })
         })
@@ -335,7 +345,11 @@ mod tests {
             let (line, c) = fuse_observation(&e, pose, &exact).unwrap();
             e.set_line(line, c);
         }
-        assert!((wrap_angle(e.line.alpha - wall.alpha)).abs() < 2e-3 && (e.line.r - wall.r).abs() < 5e-3, "{:?}", e.line);
+        assert!(
+            (wrap_angle(e.line.alpha - wall.alpha)).abs() < 2e-3 && (e.line.r - wall.r).abs() < 5e-3,
+            "{:?}",
+            e.line
+        );
         assert!((e.covariance - e.covariance.transpose()).amax() < 1e-18);
         assert!(e.covariance.symmetric_eigen().eigenvalues.min() > 0.0);
         assert!(e.covariance[(1, 1)] < 1e-5, "{}", e.covariance);

@@ -66,7 +66,13 @@ impl MapEntry {
 
     /// The public snapshot.
     pub fn to_map_line(&self, id: LineId) -> MapLine {
-        MapLine { id, line: self.line, covariance: self.covariance, segment: self.segment, observations: self.observations }
+        MapLine {
+            id,
+            line: self.line,
+            covariance: self.covariance,
+            segment: self.segment,
+            observations: self.observations,
+        }
     }
 }
 

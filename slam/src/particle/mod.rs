@@ -24,9 +24,9 @@
 //! particle's own prediction covariance plus its offset from the weighted mean). Line ids are
 //! unique over all particles, so a line keeps its id in every descendant.
 
+mod cloud;
 mod maintenance;
 mod map;
-mod particle;
 mod proposal;
 mod resample;
 
@@ -40,9 +40,9 @@ use crate::filter::{
 use crate::geometry::{wrap_angle, Pose2};
 use crate::map::{LineId, MapLine};
 use crate::sensor::OdometryIncrement;
+use cloud::{sample_pose, Particle};
 use map::LineMap;
 use nalgebra::{DMatrix, Matrix3, Vector3};
-use particle::{sample_pose, Particle};
 use proposal::{associate, propose, Gates, ObservationMatch};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::SeedableRng;
@@ -341,7 +341,8 @@ impl ParticleSlam {
             touched.push(id);
         }
         // Corner links between lines this particle knows the observations as.
-        let line_of = |i: usize| matches.get(i).and_then(|m| m.matched.map(|x| x.0)).or(created.get(i).copied().flatten());
+        let line_of =
+            |i: usize| matches.get(i).and_then(|m| m.matched.map(|x| x.0)).or(created.get(i).copied().flatten());
         for corner in &extraction.corners {
             if let (Some(a), Some(b)) = (line_of(corner.first), line_of(corner.second)) {
                 maintenance::link(&mut p.map, a, b);

@@ -14,7 +14,9 @@
 //! one against its gated candidates at the sharper proposal, so two parallel walls closer than
 //! the prior's gate are told apart by the walls already fused. The weight is the product of the predictive likelihoods of the pairings
 //! N(ν; 0, H_x Σ H_xᵀ + Q) (the paper's eq. 19, chained over the observations) and of a fixed
-//! floor per valid observation that paired nothing (the likelihood at the new-line gate).
+//! floor per valid observation that paired nothing (the likelihood at the match gate: an
+//! unmatched observation counts as much as a pairing at the edge of the gate; a floor at the
+//! stricter new-line gate gave 1.3–2.5 m on Intel instead of 0.3–1.3 m).
 
 use super::map::LineMap;
 use crate::features::LineObservation;
@@ -182,7 +184,9 @@ pub(crate) fn propose(
     for i in order {
         let obs = &observations[i];
         // Every candidate again at the proposal so far: the smallest NIS wins.
-        let mut best: Option<(usize, f64, ObservationModel, Matrix2<f64>, Matrix2<f64>)> = None;
+        // (candidate, NIS, linearisation, Q, S)
+        type Best = (usize, f64, ObservationModel, Matrix2<f64>, Matrix2<f64>);
+        let mut best: Option<Best> = None;
         for (k, &(id, _, _)) in matches[i].gated.iter().enumerate() {
             let Some(entry) = map.get(id) else { continue };
             let m = observation_model(mean, entry.line, obs.line, obs.covariance);
@@ -213,13 +217,13 @@ pub(crate) fn propose(
     }
     for (i, out) in matches.iter().enumerate() {
         if out.matched.is_none() && out.rejected != Some(RejectReason::InvalidObservation) {
-            log_likelihood += unmatched_log_likelihood(pose, sigma, &observations[i], gates.new_line);
+            log_likelihood += unmatched_log_likelihood(pose, sigma, &observations[i], gates.matched);
         }
     }
     Proposal { mean, covariance: p, log_likelihood }
 }
 
-/// The floor of an observation that paired nothing: ln N at NIS = the new-line gate, with
+/// The floor of an observation that paired nothing: ln N at NIS = `gate`, with
 /// S₀ = H_x Σ H_xᵀ + R of the observed line itself moved into the map.
 fn unmatched_log_likelihood(pose: Pose2, sigma: &Matrix3<f64>, obs: &LineObservation, gate: f64) -> f64 {
     let (in_map, _) = obs.line.to_parent(pose);

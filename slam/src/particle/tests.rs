@@ -46,11 +46,7 @@ pub(super) fn observe(walls: &[[Point2<f64>; 2]], pose: Pose2, rng: &mut StdRng,
 }
 
 fn odometry(delta: Pose2) -> OdometryIncrement {
-    OdometryIncrement {
-        timestamp: 0.0,
-        delta,
-        covariance: Matrix3::from_diagonal(&Vector3::new(4e-4, 4e-4, 1e-4)),
-    }
+    OdometryIncrement { timestamp: 0.0, delta, covariance: Matrix3::from_diagonal(&Vector3::new(4e-4, 4e-4, 1e-4)) }
 }
 
 fn config(particles: usize, seed: u64) -> SlamConfig {
