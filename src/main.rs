@@ -37,6 +37,7 @@ macro_rules! say_raw {
 
 mod run_commands;
 mod teach_commands;
+mod tune_commands;
 mod world_commands;
 
 #[derive(Parser, Debug)]
@@ -99,6 +100,9 @@ enum Command {
     Compare(teach_commands::CompareArgs),
     /// The README's teaching gallery (figures and replays of both filters) in docs/gallery.
     Gallery(teach_commands::GalleryArgs),
+    /// Search the real-log defaults on the relation error of tuning logs (coordinate descent over
+    /// a documented grid), checked on validation logs; writes tune.json and tune.md.
+    Tune(tune_commands::TuneArgs),
 }
 
 /// `smartrob check`.
@@ -165,6 +169,7 @@ fn try_main() -> Result<ExitCode> {
         Command::Replay(args) => teach_commands::replay(&args),
         Command::Compare(args) => teach_commands::compare(&args),
         Command::Gallery(args) => teach_commands::gallery(&args),
+        Command::Tune(args) => tune_commands::run(&args),
     }
 }
 

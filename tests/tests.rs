@@ -3,4 +3,5 @@
 mod cli;
 mod exploration;
 mod floors;
+mod tune_cli;
 mod worlds_cli;

@@ -1,7 +1,8 @@
 //! The run pipeline: one [`process::Pipeline`] from sensor frames to a [`record::RunRecord`],
 //! fed by the simulator with the explorer closing the loop ([`run`]) or by a log reader with its
 //! update-spacing policy ([`logrun`]); odometry preprocessing any source can use ([`odometry`]);
-//! the per-step record ([`recorder`]); and batches of runs ([`batch`]).
+//! the per-step record ([`recorder`]); batches of runs ([`batch`]); and the search of the
+//! real-log defaults on the relation error of tuning logs ([`tune`]).
 
 pub mod batch;
 pub mod logrun;
@@ -10,3 +11,4 @@ pub mod process;
 pub mod record;
 pub mod recorder;
 pub mod run;
+pub mod tune;

@@ -1,0 +1,111 @@
+//! `smartrob tune`: the search of the real-log defaults ([`smartrob_explore::pipeline::tune`])
+//! on the relation error of tuning logs, checked on validation logs.
+
+use crate::FilterArg;
+use anyhow::{bail, Result};
+use smartrob_explore::pipeline::logrun::LogRunConfig;
+use smartrob_explore::pipeline::tune::{
+    benchmark_log, select_parameters, tune, LogPair, TuneEvent, TuneSettings, DEFAULT_TUNING_LOGS,
+    DEFAULT_VALIDATION_LOGS,
+};
+use smartrob_slam::filter::{FilterKind, SlamConfig};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// `smartrob tune`.
+#[derive(clap::Args, Debug)]
+pub struct TuneArgs {
+    /// Tuning logs (comma-separated names of the benchmark: intel, aces, fr079): the objective is
+    /// their mean relation error, each relative to the starting configuration's.
+    #[arg(long, value_delimiter = ',', default_values_t = DEFAULT_TUNING_LOGS.map(String::from))]
+    logs: Vec<String>,
+    /// Validation logs, run with the chosen configuration after the search and never in the
+    /// objective ("none" for none).
+    #[arg(long, value_delimiter = ',', default_values_t = DEFAULT_VALIDATION_LOGS.map(String::from))]
+    validation: Vec<String>,
+    /// The folder of the logs: NAME/NAME.clf.gz and NAME/NAME.relations.
+    #[arg(long, default_value = "../shared/data")]
+    data: PathBuf,
+    /// Only the first N scans of every log.
+    #[arg(long)]
+    max_scans: Option<usize>,
+    /// Parameters to search (comma-separated) [default: all, in the documented order].
+    #[arg(long, value_delimiter = ',')]
+    params: Vec<String>,
+    /// Most rounds of coordinate descent (it stops earlier when a round changes nothing).
+    #[arg(long, default_value_t = 2)]
+    rounds: usize,
+    /// The filter tuned.
+    #[arg(long, value_enum, default_value_t = FilterArg::Full)]
+    filter: FilterArg,
+    /// Folder for tune.json and tune.md.
+    #[arg(long, default_value = "runs/tune")]
+    out: PathBuf,
+    /// No line per trial.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn logs(data: &Path, names: &[String]) -> Result<Vec<LogPair>> {
+    let mut out = Vec::new();
+    for name in names.iter().map(|n| n.trim()).filter(|n| !n.is_empty() && *n != "none") {
+        out.push(benchmark_log(data, name)?);
+    }
+    Ok(out)
+}
+
+/// `smartrob tune`: the search, its table on stdout, tune.json and tune.md.
+pub fn run(args: &TuneArgs) -> Result<ExitCode> {
+    if args.rounds == 0 {
+        bail!("--rounds must be at least 1");
+    }
+    if args.max_scans == Some(0) {
+        bail!("--max-scans must be at least 1");
+    }
+    let parameters = select_parameters(&args.params)?;
+    let tuning = logs(&args.data, &args.logs)?;
+    if tuning.is_empty() {
+        bail!("--logs names no tuning log");
+    }
+    let validation = logs(&args.data, &args.validation)?;
+    let defaults = LogRunConfig::default();
+    let filter = FilterKind::from(args.filter);
+    let mut settings = TuneSettings::new(tuning, validation);
+    settings.start = LogRunConfig { slam: SlamConfig { filter, ..defaults.slam }, ..defaults };
+    settings.parameters = parameters;
+    settings.rounds = args.rounds;
+    settings.max_scans = args.max_scans;
+    let quiet = args.quiet;
+    let names: Vec<String> = settings.tuning.iter().map(|t| t.name.clone()).collect();
+    let outcome = tune(&settings, &mut |event| {
+        if quiet {
+            return;
+        }
+        let errors =
+            |e: &[f64]| names.iter().zip(e).map(|(n, e)| format!("{n} {e:.3} m")).collect::<Vec<_>>().join(", ");
+        match event {
+            TuneEvent::Start(s) => eprintln!("start: objective {:.4} ({})", s.objective, errors(&s.errors)),
+            TuneEvent::Trial(t) if !t.incumbent => eprintln!(
+                "round {} {} = {}: objective {:.4} ({})",
+                t.round,
+                t.parameter,
+                t.shown,
+                t.score.objective,
+                errors(&t.score.errors)
+            ),
+            TuneEvent::Trial(_) => {}
+            TuneEvent::Chosen { parameter, value, objective } => {
+                eprintln!("  {} kept at {} (objective {objective:.4})", parameter.name, parameter.show(value));
+            }
+            TuneEvent::Validation(v) => eprintln!(
+                "validation {}: start {:.3} ± {:.3} m, chosen {:.3} ± {:.3} m",
+                v.log, v.start[0], v.start[1], v.chosen[0], v.chosen[1]
+            ),
+        }
+    })?;
+    say_raw!("{}", outcome.markdown());
+    let files = outcome.write(&args.out)?;
+    let names = files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(", ");
+    say!("search written to {names}");
+    Ok(ExitCode::SUCCESS)
+}
