@@ -54,9 +54,21 @@ pub struct LogRunConfig {
     /// turned since the previous update, and the systematic heading error so learnt
     /// (rad per metre, rad per radian) is added to every later increment.
     pub odometry_calibration_gain: f64,
+    /// Take the direction of travel from the logged velocity: a frame whose `ODOM` lines since
+    /// the previous frame have a mean tv below −[`BACKWARD_TV`] while its odometry increment
+    /// moves forward has the increment's translation negated (its rotation kept). The Freiburg
+    /// 079 log integrates its odometry pose with |tv|: in its 513 `ODOM` lines with tv < 0 the
+    /// pose moves forward along the heading while the relations show the robot backing up by
+    /// as much (scans 1400–1434: odometry +0.41 to +0.56 m, true −0.40 to −0.53 m per four
+    /// scans). Logs whose tv is 0 throughout (Intel, ACES) are unchanged. Default on.
+    pub odometry_sign_from_velocity: bool,
     /// Where to write the per-step record (`steps.jsonl.gz`), if anywhere.
     pub steps: Option<PathBuf>,
 }
+
+/// Mean tv below minus this (m/s) means the robot was backing up (see
+/// [`LogRunConfig::odometry_sign_from_velocity`]).
+pub const BACKWARD_TV: f64 = 0.01;
 
 /// The odometry error model of [`LogRunConfig::default`], applied to the odometry between two
 /// filter updates. Measured on the relations of the three benchmark logs (odometry against the
@@ -100,6 +112,7 @@ impl Default for LogRunConfig {
             min_observation_points: 0,
             odometry_latency: 0.0,
             odometry_calibration_gain: 0.0,
+            odometry_sign_from_velocity: true,
             steps: None,
         }
     }
@@ -126,6 +139,7 @@ impl LogRunConfig {
             "min_observation_points": self.min_observation_points,
             "odometry_latency": self.odometry_latency,
             "odometry_calibration_gain": self.odometry_calibration_gain,
+            "odometry_sign_from_velocity": self.odometry_sign_from_velocity,
         })
     }
 
@@ -234,7 +248,15 @@ pub fn run_log(path: &Path, config: &LogRunConfig, progress: &mut dyn FnMut(usiz
         };
         let start = *odom_start.get_or_insert(record.pose_odom);
         let truth = record.ground_truth.map(|gt| truth_start.get_or_insert(gt).between(gt));
-        pipeline.process(&record.frame, FrameTruth { odometry: start.between(record.pose_odom), truth })?;
+        let mut frame = record.frame;
+        let backing_up = record.velocity.is_some_and(|[tv, _]| tv < -BACKWARD_TV);
+        if config.odometry_sign_from_velocity && backing_up && frame.odometry.delta.x > 0.0 {
+            let d = &mut frame.odometry.delta;
+            (d.x, d.y) = (-d.x, -d.y);
+            frame.odometry.covariance = config.log.odometry_noise.covariance(*d);
+        }
+        // The raw odometry (odometry.tum) stays as logged.
+        pipeline.process(&frame, FrameTruth { odometry: start.between(record.pose_odom), truth })?;
         n += 1;
         progress(n);
         if config.max_scans.is_some_and(|m| n >= m) {
@@ -337,6 +359,35 @@ mod tests {
             let expected = 0.05 * k as f64 - 0.01;
             assert!((pose.x - expected).abs() < 1e-3, "scan {k}: x {} expected {expected}", pose.x);
         }
+    }
+
+    /// A log whose odometry pose moves forward while its `ODOM` velocity says the robot backs
+    /// up (as Freiburg 079's does): the estimate follows the velocity's direction, the raw
+    /// odometry stays as logged, and with the option off the estimate follows the pose.
+    #[test]
+    fn backing_up_takes_the_direction_from_the_logged_velocity() {
+        let path = corridor_log("backing.clf", 30, &straight, &straight);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let mut with_odom = String::new();
+        for line in text.lines() {
+            if line.starts_with("FLASER") {
+                let tok: Vec<&str> = line.split_whitespace().collect();
+                let n = tok.len();
+                // x y theta of the odometry pose, then the timestamps.
+                let (x, y, th, t) = (tok[n - 6], tok[n - 5], tok[n - 4], tok[n - 3]);
+                writeln!(with_odom, "ODOM {x} {y} {th} -0.25 0 0 {t} host {t}").unwrap();
+            }
+            writeln!(with_odom, "{line}").unwrap();
+        }
+        std::fs::write(&path, with_odom).unwrap();
+        let run = run_log(&path, &LogRunConfig::default(), &mut |_| {}).unwrap();
+        let (_, last) = run.trajectory.last().copied().unwrap();
+        let (_, raw) = run.odometry.last().copied().unwrap();
+        assert!((last.x + 0.05 * 29.0).abs() < 1e-3, "backing up: x {} m, expected -1.45 m", last.x);
+        assert!((raw.x - 0.05 * 29.0).abs() < 1e-9, "the raw odometry stays as logged: x {} m", raw.x);
+        let off = LogRunConfig { odometry_sign_from_velocity: false, ..LogRunConfig::default() };
+        let (_, last) = run_log(&path, &off, &mut |_| {}).unwrap().trajectory.last().copied().unwrap();
+        assert!((last.x - 0.05 * 29.0).abs() < 1e-3, "option off: x {} m, expected +1.45 m", last.x);
     }
 
     #[test]

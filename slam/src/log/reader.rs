@@ -64,6 +64,9 @@ pub struct LogRecord {
     /// The true robot pose, where the log has a `TRUEPOS` message before the frame (a recorded
     /// simulation); `None` for real logs.
     pub ground_truth: Option<Pose2>,
+    /// Mean (tv, rv) of the `ODOM` lines between the previous frame and this one (m/s, rad/s),
+    /// as logged; `None` when there were none (and for recorded frames).
+    pub velocity: Option<[f64; 2]>,
 }
 
 /// A streaming reader of a CARMEN log: an iterator of [`LogRecord`]s in file order.
@@ -96,6 +99,8 @@ pub struct LogReader<R: BufRead> {
     recorded: Option<Recorded>,
     laser_info: Option<(usize, LaserInfo)>,
     truth: Option<Pose2>,
+    /// Sums of tv and rv and the count of the `ODOM` lines since the last laser group began.
+    velocity_sum: ([f64; 2], usize),
     ready: Option<LogRecord>,
     deferred_error: Option<LogError>,
 }
@@ -147,6 +152,7 @@ struct Pending {
     pose_odom: Pose2,
     scans: Vec<LaserScan>,
     truth: Option<Pose2>,
+    velocity: Option<[f64; 2]>,
 }
 
 /// A recorded smartrob frame whose laser lines are still being read.
@@ -257,6 +263,7 @@ impl<R: BufRead> LogReader<R> {
             recorded: None,
             laser_info: None,
             truth: None,
+            velocity_sum: ([0.0; 2], 0),
             ready: None,
             deferred_error: None,
         }
@@ -334,12 +341,13 @@ impl<R: BufRead> LogReader<R> {
             line: p.line,
             pose_odom: p.pose_odom,
             ground_truth: p.truth,
+            velocity: p.velocity,
         }
     }
 
     fn finish_recorded(&mut self, r: Recorded) -> LogRecord {
         self.prev_pose_odom = Some(r.pose_odom);
-        LogRecord { frame: r.frame, line: r.line, pose_odom: r.pose_odom, ground_truth: r.truth }
+        LogRecord { frame: r.frame, line: r.line, pose_odom: r.pose_odom, ground_truth: r.truth, velocity: None }
     }
 
     /// Adds one laser line of a real log to the current group; returns the previous group when
@@ -351,7 +359,10 @@ impl<R: BufRead> LogReader<R> {
                 return None;
             }
         }
-        let new = Pending { line: self.line_no, timestamp, pose_odom, scans: vec![scan], truth: self.truth.take() };
+        let (sum, n) = std::mem::take(&mut self.velocity_sum);
+        let velocity = (n > 0).then(|| sum.map(|v| v / n as f64));
+        let new =
+            Pending { line: self.line_no, timestamp, pose_odom, scans: vec![scan], truth: self.truth.take(), velocity };
         let old = self.pending.replace(new);
         old.map(|p| self.finish_pending(p))
     }
@@ -381,10 +392,12 @@ impl<R: BufRead> LogReader<R> {
             "ODOM" => {
                 t.expect_len(10)?;
                 t.pose(1, ["x", "y", "theta"])?;
-                for (i, name) in [(4, "tv"), (5, "rv"), (6, "accel")] {
-                    t.field(i, name)?;
-                }
+                let (tv, rv) = (t.field(4, "tv")?, t.field(5, "rv")?);
+                t.field(6, "accel")?;
                 t.trailer()?;
+                let (sum, n) = &mut self.velocity_sum;
+                *sum = [sum[0] + tv, sum[1] + rv];
+                *n += 1;
                 Ok(None)
             }
             "TRUEPOS" => {
