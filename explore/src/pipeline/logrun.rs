@@ -17,7 +17,7 @@ use crate::pipeline::process::{Conditioning, FrameTruth, Pipeline, PipelineConfi
 use crate::pipeline::record::{Ended, RunRecord, Source};
 use crate::pipeline::run::DEFAULT_SNAPSHOT_EVERY;
 use smartrob_slam::extraction::ExtractionConfig;
-use smartrob_slam::filter::{GatingConfig, NewLineConfig, RecoveryConfig, SlamConfig};
+use smartrob_slam::filter::{GatingConfig, MergeConfig, NewLineConfig, RecoveryConfig, SlamConfig};
 use smartrob_slam::log::{open_log, LogError, LogOptions};
 use smartrob_slam::{OdometryNoiseModel, Pose2};
 use std::path::{Path, PathBuf};
@@ -75,43 +75,52 @@ pub const BACKWARD_TV: f64 = 0.01;
 /// true relation, scans about 0.3 m apart): the heading errs by 0.01–0.06 rad per 0.3 m, with
 /// a systematic part in Intel (its odometry turns −0.063 rad per metre driven), the position by
 /// 1–5 cm per 0.3 m, in-place turns by 3–10 %. Larger values let the gates accept more wrong
-/// pairings in clutter; smaller ones make the filter lose the walls after a turn.
+/// pairings in clutter; smaller ones make the filter lose the walls after a turn. The
+/// translational σ (0.035 m/m, was 0.05) was chosen by `smartrob tune` on Intel and ACES (see
+/// [`LogRunConfig::default`]).
 pub const REAL_LOG_ODOMETRY_NOISE: OdometryNoiseModel = OdometryNoiseModel {
-    sigma_per_metre: 0.05,
+    sigma_per_metre: 0.035,
     sigma_turn_per_metre: 0.15,
     sigma_per_radian: 0.1,
     sigma_floor: [1e-3, 1e-3, 2e-3],
 };
 
 impl Default for LogRunConfig {
-    /// Settings suited to the real logs of `../shared/data` (Intel, ACES, Freiburg 079), chosen
-    /// by a search over these parameters on the three logs' relation errors (see the README for
-    /// how sensitive the result is):
-    /// - the reader's defaults with [`REAL_LOG_ODOMETRY_NOISE`];
-    /// - extraction: segments of at least 0.5 m (and 5 points): shorter pieces in these
-    ///   buildings are mostly clutter (chairs, shelves, doors ajar);
-    /// - SLAM: new lines only from segments of at least 0.6 m, the default gates, recovery from
-    ///   odometry failures with σ = 0.2 m, 0.2 m, 20° (fr079's odometry slips by up to 1 m
-    ///   within a second);
-    /// - an update every 0.25 m or 0.05 rad (2.9°);
-    /// - 1 cm added to every segment's σ_r (walls are not flat to the beam noise).
+    /// Settings for real logs, chosen by `smartrob tune` (coordinate descent, two rounds, 114
+    /// configurations; `docs/tune/tune.md`) on the tuning logs Intel and ACES only; Freiburg 079
+    /// is the validation log and chose nothing. Relative to the earlier hand search the tuner
+    /// started from (objective 1.000: Intel 0.178 m, ACES 0.314 m), it changed:
+    /// - `update_angle` 0.05 → 0.105 rad (2.9° → 6°): objective 0.742;
+    /// - [`REAL_LOG_ODOMETRY_NOISE`]'s `sigma_per_metre` 0.05 → 0.035 m/m: 0.688;
+    /// - `odometry_calibration_gain` 0 → 0.1: 0.664;
+    /// - new lines only from segments of at least 1.0 m (was 0.6 m): 0.612;
+    /// - merge test probability 0.99 → 0.95: 0.516 (Intel 0.120 m, ACES 0.113 m).
+    ///
+    /// Kept by the search (no value of its grid did better): an update every 0.25 m, the other
+    /// odometry σs, no latency, 1 cm added to every segment's σ_r, no α floor, no point minimum,
+    /// 0.5 m (and 5 points) extracted segments, gates at 0.99 (near-miss band 0.9999), the
+    /// duplicate rule at 5 cm, the drop rule for lines seen once, recovery from odometry failures
+    /// with σ = 0.2 m, 0.2 m, 20°, JCBB, and the joint-test-only merge of new lines off. The
+    /// objective is rough (neighbouring grid values differ by a factor of two): read these as
+    /// the best point found, not a smooth optimum.
     fn default() -> Self {
         LogRunConfig {
             log: LogOptions { odometry_noise: REAL_LOG_ODOMETRY_NOISE, ..LogOptions::default() },
             extraction: ExtractionConfig { min_length: 0.5, min_points: 5, ..ExtractionConfig::default() },
             slam: SlamConfig {
-                new_lines: NewLineConfig { min_length: 0.6 },
+                new_lines: NewLineConfig { min_length: 1.0 },
                 gating: GatingConfig { probability: 0.99, ..GatingConfig::default() },
+                merge: MergeConfig { probability: 0.95, ..MergeConfig::default() },
                 recovery: RecoveryConfig { sigma: Some([0.2, 0.2, 20f64.to_radians()]), ..RecoveryConfig::default() },
                 ..SlamConfig::default()
             },
             max_scans: None,
             update_distance: 0.25,
-            update_angle: 0.05,
+            update_angle: 0.105,
             observation_sigma_floor: [0.0, 0.01],
             min_observation_points: 0,
             odometry_latency: 0.0,
-            odometry_calibration_gain: 0.0,
+            odometry_calibration_gain: 0.1,
             odometry_sign_from_velocity: true,
             steps: None,
         }
