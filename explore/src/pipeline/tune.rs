@@ -87,7 +87,7 @@ pub enum TuneError {
         name: String,
         /// The cause.
         #[source]
-        source: RelationsError,
+        source: Box<RelationsError>,
     },
     /// A run failed.
     #[error("log '{name}': the run failed")]
@@ -96,7 +96,7 @@ pub enum TuneError {
         name: String,
         /// The cause.
         #[source]
-        source: LogRunError,
+        source: Box<LogRunError>,
     },
     /// No relation has both its scans in the run (a prefix too short for any relation).
     #[error("log '{name}': no relation has both scans within the {scans} scans run")]
@@ -108,7 +108,7 @@ pub enum TuneError {
     },
     /// Writing the results failed.
     #[error(transparent)]
-    Output(#[from] OutputError),
+    Output(#[from] Box<OutputError>),
 }
 
 /// The benchmark log `name` of the data folder `data` (`data/NAME/NAME.clf.gz` and
@@ -550,7 +550,7 @@ fn relation_error(
 ) -> Result<[f64; 3], TuneError> {
     let config = LogRunConfig { max_scans, steps: None, ..config.clone() };
     let run = run_log(&pair.log, &config, &mut |_| {})
-        .map_err(|source| TuneError::Run { name: pair.name.clone(), source })?;
+        .map_err(|source| TuneError::Run { name: pair.name.clone(), source: Box::new(source) })?;
     let report = relation_errors(&run.trajectory, relations);
     if report.used == 0 {
         return Err(TuneError::NoRelations { name: pair.name.clone(), scans: run.frames });
@@ -559,7 +559,8 @@ fn relation_error(
 }
 
 fn load_relations(pair: &LogPair) -> Result<Vec<Relation>, TuneError> {
-    read_relations(&pair.relations).map_err(|source| TuneError::Relations { name: pair.name.clone(), source })
+    read_relations(&pair.relations)
+        .map_err(|source| TuneError::Relations { name: pair.name.clone(), source: Box::new(source) })
 }
 
 /// Runs the search of the module documentation.
@@ -807,12 +808,12 @@ impl TuneOutcome {
     /// # Errors
     /// Any I/O error, naming the file.
     pub fn write(&self, dir: &Path) -> Result<Vec<PathBuf>, TuneError> {
-        std::fs::create_dir_all(dir).map_err(|source| OutputError::Io { path: dir.to_path_buf(), source })?;
+        std::fs::create_dir_all(dir).map_err(|source| Box::new(OutputError::Io { path: dir.to_path_buf(), source }))?;
         let json = dir.join(TUNE_JSON);
         let text = serde_json::to_string_pretty(&self.to_json()).unwrap_or_default();
-        write_atomic(&json, text.as_bytes())?;
+        write_atomic(&json, text.as_bytes()).map_err(Box::new)?;
         let md = dir.join(TUNE_MD);
-        write_atomic(&md, self.markdown().as_bytes())?;
+        write_atomic(&md, self.markdown().as_bytes()).map_err(Box::new)?;
         Ok(vec![json, md])
     }
 }
