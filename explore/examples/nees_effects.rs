@@ -2,10 +2,15 @@
 //! every effect on, with each effect off alone, and with each on alone, on every bundled world
 //! (seeds 1–2). Run: `cargo run --release -p smartrob-explore --example nees_effects`.
 //!
-//! Measured 16 Dec 2026 (full EKF, 5 worlds × seeds 1–2): lms200 1.4 % inside, mean NEES 958;
+//! Before the SLAM side compensated the documented errors (16 Dec 2026, 5 worlds × seeds 1–2):
+//! lms200 1.4 % inside, mean NEES 958;
 //! ideal 94.1 %, 3.6; every effect off alone stays near 1–2 % inside (NEES 930–1520) except
 //! latency: off, 5.6 % inside and mean NEES 121. The scan latency against the odometry is the
 //! main cause; the rest (sweep, systematic odometry, slip, range bias) share the remainder.
+//!
+//! With the compensation (`-- 2 lab_simple two_rooms`): lms200 28.6 % inside, mean NEES 24.3;
+//! only range bias 23.8, only incidence 11.7, only sweep 7.5, only latency 4.2, ideal 3.7.
+//! Arguments: `[SEEDS] [WORLD…]` (seeds 1–SEEDS).
 
 use smartrob_explore::{run_exploration, RunConfig};
 use smartrob_sim::{Effect, Realism, SimConfig, Switch, World};
