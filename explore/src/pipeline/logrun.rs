@@ -174,6 +174,7 @@ impl LogRunConfig {
                 }),
                 odometry: Some(OdometryPreprocessor::new(self.odometry_latency, self.odometry_calibration_gain)),
                 extra_odometry_noise: None,
+                range_calibration: None,
                 keep_scan_points: true,
             }
         }

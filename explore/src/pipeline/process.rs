@@ -7,6 +7,7 @@
 
 use crate::output::steps::StepsHeader;
 use crate::output::OutputError;
+use crate::pipeline::calibration::RangeOffsetCalibration;
 use crate::pipeline::odometry::{OdometryAccumulator, OdometryPreprocessor};
 use crate::pipeline::record::{Ended, RunRecord, Source, UpdateRecord};
 use crate::pipeline::recorder::StepRecorder;
@@ -63,6 +64,9 @@ pub struct PipelineConfig {
     /// the frame's own covariance (the systematic errors and slip that a source's random-error
     /// covariance does not describe). Ignored with [`UpdateSpacing::Motion`], which has its own.
     pub extra_odometry_noise: Option<OdometryNoiseModel>,
+    /// Online calibration of the scanners' range offsets, with this gain per update, if any
+    /// ([`RangeOffsetCalibration`]).
+    pub range_calibration: Option<f64>,
     /// Keep scan points at the estimated poses (every third update, every second point) for the
     /// figure.
     pub keep_scan_points: bool,
@@ -89,6 +93,7 @@ pub struct Pipeline {
     extraction: Extraction,
     report: UpdateReport,
     pending: OdometryAccumulator,
+    calibration: Option<RangeOffsetCalibration>,
     record: RunRecord,
     steps: Option<StepRecorder>,
     first_time: Option<f64>,
@@ -113,6 +118,7 @@ impl Pipeline {
             None => None,
         };
         let filter = config.slam.filter;
+        let calibration = config.range_calibration.map(RangeOffsetCalibration::new);
         Ok(Pipeline {
             extractor: Extractor::new(config.extraction.clone()),
             slam: Slam::new(config.slam),
@@ -120,6 +126,7 @@ impl Pipeline {
             extraction: Extraction::default(),
             report: UpdateReport::default(),
             pending: OdometryAccumulator::default(),
+            calibration,
             record: RunRecord {
                 name: name.to_string(),
                 source,
@@ -151,6 +158,13 @@ impl Pipeline {
     #[must_use]
     pub fn slam(&self) -> &Slam {
         &self.slam
+    }
+
+    /// The scanners' range offsets learnt so far, metres per scan index (empty without
+    /// [`PipelineConfig::range_calibration`] or before its first update).
+    #[must_use]
+    pub fn range_offsets(&self) -> &[f64] {
+        self.calibration.as_ref().map_or(&[], RangeOffsetCalibration::offsets)
     }
 
     /// The last update's extraction.
@@ -230,12 +244,16 @@ impl Pipeline {
             }
             let predicted = self.slam.pose();
             let before = self.steps.as_ref().map(|_| self.slam.lines());
-            self.extractor.extract_into(&frame.scans, &mut self.extraction);
+            let corrected = self.calibration.as_ref().map(|c| c.correct(&frame.scans));
+            self.extractor.extract_into(corrected.as_ref().unwrap_or(&frame.scans), &mut self.extraction);
             if let Some(c) = self.config.conditioning {
                 condition(&mut self.extraction, c);
             }
             self.report = self.slam.update(&self.extraction);
             let pose = self.slam.pose();
+            if let (Some(calibration), Some(scans)) = (&mut self.calibration, &corrected) {
+                calibration.learn(scans, &self.extraction, &self.report, &self.slam.lines(), pose);
+            }
             let correction = predicted.between(pose);
             if let Some(pre) = &mut self.config.odometry {
                 pre.learn(correction, self.report.recovered);

@@ -68,12 +68,15 @@ pub struct SensorCompensation {
     /// σ of the range bias (uniform within ±max: max/√3), added in quadrature to every
     /// extracted line's r: one scanner's walls sit the bias away from the other's.
     pub range_bias_sigma: f64,
+    /// Gain of the online calibration of the scanners' range offsets
+    /// ([`crate::pipeline::calibration`]; 0: none), where a range bias is documented.
+    pub range_offset_gain: f64,
 }
 
 impl SensorCompensation {
     /// No compensation: what an ideal sensor needs.
     pub const NONE: SensorCompensation =
-        SensorCompensation { scan_delay: 0.0, odometry_noise: None, range_bias_sigma: 0.0 };
+        SensorCompensation { scan_delay: 0.0, odometry_noise: None, range_bias_sigma: 0.0, range_offset_gain: 0.0 };
 
     /// The compensation for a simulator configuration: the scan delay from the laser's latency
     /// and sweep; for the odometry, `E_d` at its bound gives a heading error of
@@ -95,7 +98,8 @@ impl SensorCompensation {
             sigma_floor: [0.0; 3],
         });
         let range_bias_sigma = laser.range_bias.map_or(0.0, |b| b.max / 3f64.sqrt());
-        SensorCompensation { scan_delay, odometry_noise, range_bias_sigma }
+        let range_offset_gain = if laser.range_bias.is_some() { RANGE_OFFSET_GAIN } else { 0.0 };
+        SensorCompensation { scan_delay, odometry_noise, range_bias_sigma, range_offset_gain }
     }
 
     /// The `PARAM`s a recorded log carries so that its replay compensates as the online run did
@@ -112,6 +116,9 @@ impl SensorCompensation {
         }
         if self.range_bias_sigma != 0.0 {
             params.push((PARAM_RANGE_BIAS_SIGMA, format!("{:?}", self.range_bias_sigma)));
+        }
+        if self.range_offset_gain != 0.0 {
+            params.push((PARAM_RANGE_OFFSET_GAIN, format!("{:?}", self.range_offset_gain)));
         }
         params
     }
@@ -135,6 +142,9 @@ impl SensorCompensation {
         }
         if let Some(v) = params.get(PARAM_RANGE_BIAS_SIGMA) {
             c.range_bias_sigma = number(PARAM_RANGE_BIAS_SIGMA, v)?;
+        }
+        if let Some(v) = params.get(PARAM_RANGE_OFFSET_GAIN) {
+            c.range_offset_gain = number(PARAM_RANGE_OFFSET_GAIN, v)?;
         }
         if let Some(v) = params.get(PARAM_ODOMETRY_NOISE) {
             let parts: Vec<&str> = v.split(',').collect();
@@ -162,6 +172,7 @@ impl SensorCompensation {
                 .then_some(Conditioning { min_points: 0, sigma_floor: [0.0, self.range_bias_sigma] }),
             odometry: (self.scan_delay > 0.0).then(|| OdometryPreprocessor::new(self.scan_delay, 0.0)),
             extra_odometry_noise: self.odometry_noise,
+            range_calibration: (self.range_offset_gain > 0.0).then_some(self.range_offset_gain),
             keep_scan_points,
         }
     }
@@ -173,6 +184,12 @@ const PARAM_SCAN_DELAY: &str = "smartrob_scan_delay";
 const PARAM_ODOMETRY_NOISE: &str = "smartrob_odometry_noise";
 /// `PARAM` of a recorded log: [`SensorCompensation::range_bias_sigma`].
 const PARAM_RANGE_BIAS_SIGMA: &str = "smartrob_range_bias_sigma";
+/// `PARAM` of a recorded log: [`SensorCompensation::range_offset_gain`].
+const PARAM_RANGE_OFFSET_GAIN: &str = "smartrob_range_offset_gain";
+
+/// Gain per update of the scanners' range-offset calibration: the estimate settles within about
+/// 1/gain = 20 updates (2 s at 10 Hz), slow enough that one update's clutter moves it little.
+pub const RANGE_OFFSET_GAIN: f64 = 0.05;
 
 impl RunConfig {
     /// Defaults with the given seed and filter: the `lms200` realism preset, which the SLAM side
