@@ -25,7 +25,7 @@ const MAX_RESIDUAL: f64 = 0.10;
 /// residual amplifies the distance error).
 const MIN_COS_INCIDENCE: f64 = 0.3;
 /// Fewest residuals per scanner for an update of the estimate.
-const MIN_RESIDUALS: usize = 10;
+const MIN_RESIDUALS: usize = 8;
 
 /// The range offset of each scanner relative to the mean of all, learnt online.
 #[derive(Debug, Clone, Default)]
@@ -88,28 +88,30 @@ impl RangeOffsetCalibration {
                 (Point2::new(p.x, p.y), Vector2::new(p.phi.cos(), p.phi.sin()))
             })
             .collect();
-        let matched: Vec<Option<&MapLine>> = (0..extraction.segments.len())
+        // The normal and r of the map line each segment was fused into (sines computed once).
+        let matched: Vec<Option<(Vector2<f64>, f64)>> = (0..extraction.segments.len())
             .map(|i| {
                 let id = report.observations.iter().find(|o| o.index == i)?.matched?;
-                lines.iter().find(|l| l.id == id)
+                lines.iter().find(|l| l.id == id).map(|l| (l.line.normal(), l.line.r))
             })
             .collect();
         let (s, c) = pose.phi.sin_cos();
         let mut sums = vec![(0.0, 0usize); n];
-        for (p, seg) in extraction.points.iter().zip(&extraction.point_segment) {
-            let Some(line) = seg.and_then(|i| matched.get(i).copied().flatten()) else { continue };
+        // Every second point: enough for the means, at half the cost.
+        for (p, seg) in extraction.points.iter().zip(&extraction.point_segment).step_by(2) {
+            let Some((normal, r)) = seg.and_then(|i| matched.get(i).copied().flatten()) else { continue };
             let mut owners = sensors.iter().enumerate().filter(|(_, (o, d))| (p - o).dot(d) > 0.0);
             let (Some((k, (origin, _))), None) = (owners.next(), owners.next()) else { continue };
             let beam = p - origin;
             let Some(u) = beam.try_normalize(1e-9) else { continue };
+            // The beam direction and the point in the map frame.
             let u_map = Vector2::new(c * u.x - s * u.y, s * u.x + c * u.y);
-            let q = pose.transform_point(*p);
-            let normal = line.line.normal();
+            let q = Vector2::new(c * p.x - s * p.y + pose.x, s * p.x + c * p.y + pose.y);
             let cos = normal.dot(&u_map);
             if cos.abs() < MIN_COS_INCIDENCE {
                 continue;
             }
-            let radial = (normal.dot(&q.coords) - line.line.r) / cos;
+            let radial = (normal.dot(&q) - r) / cos;
             if radial.is_finite() && radial.abs() <= MAX_RESIDUAL {
                 sums[k].0 += radial;
                 sums[k].1 += 1;
