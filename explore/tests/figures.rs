@@ -1,6 +1,7 @@
 //! The paper's figures from a per-step record (issue 11): the SVGs parse and hold the groups a
 //! reader looks for (matched and unmatched scan points with the record's counts, the ghost
-//! highlight exactly where the truth says, one band and one label per line, the pose ellipse),
+//! highlight exactly where the truth says, one band and one label per line, the pose ellipse, a
+//! particle filter's cloud with dots by weight),
 //! real-log runs draw no truth layer, PNGs decode at the SVG's size, and bad input is an error
 //! that names what is wrong.
 
@@ -103,6 +104,32 @@ fn fig7_has_a_band_and_a_label_per_line_and_the_pose_ellipse() {
     assert_eq!(count_children(&groups(&doc, "matched-walls")), 4, "all four walls matched at step 12");
     let ellipse: Vec<_> = doc.descendants().filter(|n| n.attribute("class") == Some("pose-ellipse")).collect();
     assert_eq!(ellipse.len(), 1);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn fig7_draws_the_particle_cloud_with_dots_by_weight() {
+    let dir = fixture::write(&fixture::temp_dir("fig7-particles"), "particle", true);
+    let record = RunSteps::read(&dir).unwrap();
+    let figs = draw_figures(&record, &FigureOptions { steps: Some(vec![12]) }).unwrap();
+    let doc = parse(&figs.fig7);
+    let cloud = record.steps[12].particles.as_ref().unwrap();
+    let dots: Vec<f64> = groups(&doc, "particles")
+        .iter()
+        .flat_map(|g| g.children().filter(|c| c.is_element()))
+        .map(|c| c.attribute("r").unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(dots.len(), cloud.len(), "one dot per particle");
+    let heaviest = cloud.iter().enumerate().max_by(|a, b| a.1[3].total_cmp(&b.1[3])).unwrap().0;
+    let lightest = cloud.iter().enumerate().min_by(|a, b| a.1[3].total_cmp(&b.1[3])).unwrap().0;
+    assert!(dots[heaviest] > dots[lightest], "dot radius follows the weight: {} vs {}", dots[heaviest], dots[lightest]);
+    assert!(figs.fig7.contains("particle (area ∝ weight)"), "the legend names the particles");
+    let plain = draw_figures(
+        &RunSteps::read(&fixture::write(&dir.join("ekf"), "full", true)).unwrap(),
+        &FigureOptions { steps: Some(vec![12]) },
+    )
+    .unwrap();
+    assert!(groups(&parse(&plain.fig7), "particles").is_empty(), "an EKF record has no particle layer");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -1,8 +1,13 @@
 //! The per-step record (`steps.jsonl.gz`, issue 8): recording does not change a run (same bits
 //! with and without it), and replaying the recorded map changes from an empty map gives the final
 //! `map.json` lines (at the record's rounding), for an exploration and for SLAM over its log.
+//! Every snapshot carries the state's correlation matrix (the simplified filter's with zero
+//! robot–line and line–line blocks), the (α, r) covariances keep 4 significant digits, and the
+//! explorer's goal is recorded while it travels to an open end.
 
-use smartrob_explore::output::steps::{read_steps, replay_changes, round3, round4, StepsKind};
+use smartrob_explore::output::steps::{
+    read_steps, replay_changes, round3, round4, round_sig4, Snapshot, StateRow, StepRecord, StepsKind,
+};
 use smartrob_explore::output::MapFile;
 use smartrob_explore::pipeline::logrun::{run_log, LogRunConfig};
 use smartrob_explore::{run_exploration, RunConfig, RunRecord};
@@ -35,7 +40,7 @@ fn assert_replay_gives_the_map(run: &RunRecord, steps: &std::path::Path) {
         let r = &replayed[&line.id];
         let c = line.covariance;
         assert_eq!((r.alpha, r.r), (round4(line.alpha), round4(line.r)), "line {}", line.id);
-        assert_eq!(r.cov, [round4(c[0][0]), round4(c[0][1]), round4(c[1][1])], "line {}", line.id);
+        assert_eq!(r.cov, [round_sig4(c[0][0]), round_sig4(c[0][1]), round_sig4(c[1][1])], "line {}", line.id);
         let s = line.segment;
         assert_eq!(
             r.segment,
@@ -46,6 +51,47 @@ fn assert_replay_gives_the_map(run: &RunRecord, steps: &std::path::Path) {
     }
     let last = records.last().unwrap().snapshot.as_ref().unwrap();
     assert_eq!(last.lines.len(), map.lines.len());
+    for s in &records {
+        if let Some(snapshot) = &s.snapshot {
+            check_correlation(s, snapshot);
+        }
+    }
+}
+
+/// A snapshot's correlation matrix labels its rows by the snapshot's lines, has 100 % on the
+/// diagonal (every variance is positive) and entries within ±100 %.
+fn check_correlation(step: &StepRecord, snapshot: &Snapshot) {
+    let corr =
+        snapshot.corr.as_ref().unwrap_or_else(|| panic!("step {}: a snapshot without a correlation matrix", step.step));
+    let mut want = vec![StateRow::Pose("x".into()), StateRow::Pose("y".into()), StateRow::Pose("phi".into())];
+    for l in &snapshot.lines {
+        want.extend([StateRow::Line(l.id), StateRow::Line(l.id)]);
+    }
+    assert_eq!(corr.ids, want, "step {}: rows", step.step);
+    let n = corr.size();
+    assert_eq!(corr.lower.len(), n * (n + 1) / 2, "step {}: the lower triangle", step.step);
+    // Step 0 has no odometry yet: its pose variances may be zero.
+    let from = if step.step == 0 { 3 } else { 0 };
+    for i in from..n {
+        assert_eq!(corr.get(i, i), Some(100), "step {}: diagonal entry {i}", step.step);
+    }
+    assert!(corr.lower.iter().all(|v| (-100..=100).contains(v)), "step {}: within ±100 %", step.step);
+}
+
+/// The share of entries off the pose block and the lines' own 2×2 blocks that are not zero.
+fn cross_share(snapshot: &Snapshot) -> f64 {
+    let corr = snapshot.corr.as_ref().unwrap();
+    let block = |k: usize| if k < 3 { 0 } else { 1 + (k - 3) / 2 };
+    let (mut nonzero, mut all) = (0usize, 0usize);
+    for i in 0..corr.size() {
+        for j in 0..i {
+            if block(i) != block(j) {
+                all += 1;
+                nonzero += usize::from(corr.get(i, j) != Some(0));
+            }
+        }
+    }
+    nonzero as f64 / all.max(1) as f64
 }
 
 #[test]
@@ -79,6 +125,28 @@ fn recording_steps_changes_nothing_and_replays_to_the_final_map() {
     assert!(first.points_robot.iter().all(|p| p.2 < first.segments.len() as i32));
     assert_eq!(first.associations.len(), first.segments.len());
     assert_replay_gives_the_map(&recorded, &steps);
+    // The full filter correlates the pose with the walls it has seen.
+    let last = records.last().unwrap().snapshot.as_ref().unwrap();
+    assert!(
+        cross_share(last) > 0.2,
+        "full filter: only {:.0} % of the cross entries non-zero",
+        100.0 * cross_share(last)
+    );
+    // The (α, r) variances (~1e-6) keep 4 significant digits instead of rounding to 0.
+    let variances: Vec<f64> = last.lines.iter().flat_map(|l| [l.cov[0], l.cov[2]]).collect();
+    assert!(variances.iter().all(|v| *v > 0.0 && round_sig4(*v) == *v), "line variances: {variances:?}");
+    assert!(variances.iter().any(|v| *v < 5e-5), "some variances are below what 4 decimals keep: {variances:?}");
+    // The explorer's goal: while travelling to an open end, and only then.
+    for s in &records {
+        let e = s.explorer.as_ref().unwrap();
+        let travelling = e.mode == "go_to_open_end";
+        if !travelling && (e.mode == "find_wall" || e.mode == "follow_wall") {
+            assert!(e.goal.is_none(), "step {}: {} with a goal {:?}", s.step, e.mode, e.goal);
+        }
+        if travelling {
+            assert!(e.goal.is_some(), "step {}: travelling without a goal", s.step);
+        }
+    }
 
     // SLAM over the recorded log: same map, and its own record replays to it.
     let log_steps = dir.join("log-steps.jsonl.gz");
@@ -88,5 +156,24 @@ fn recording_steps_changes_nothing_and_replays_to_the_final_map() {
     let (header, _) = read_steps(&log_steps).unwrap();
     assert_eq!((header.kind, header.seed, header.map_to_world), (StepsKind::Slam, None, None));
     assert_replay_gives_the_map(&log_run, &log_steps);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn the_simplified_filter_records_zero_cross_correlations() {
+    let dir = temp_dir("simplified");
+    let mut config = RunConfig::new(4, FilterKind::Simplified);
+    config.max_time = 30.0;
+    config.steps = Some(dir.join("steps.jsonl.gz"));
+    let run = run_exploration(&world(), &config, &mut |_, _| {}).unwrap();
+    let (_, records) = read_steps(&dir.join("steps.jsonl.gz")).unwrap();
+    assert_eq!(records.len(), run.updates.len());
+    let snapshots: Vec<(&StepRecord, &Snapshot)> =
+        records.iter().filter_map(|s| Some((s, s.snapshot.as_ref()?))).collect();
+    assert!(snapshots.len() >= 2, "{} snapshots", snapshots.len());
+    for (s, snapshot) in snapshots {
+        check_correlation(s, snapshot);
+        assert_eq!(cross_share(snapshot), 0.0, "step {}: the simplified filter keeps no cross-covariance", s.step);
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -12,9 +12,18 @@
 //! Size: scan points are the bulk. Each step keeps at most `max(60, max_points / steps)` of its
 //! points, every k-th by beam order (so both scanners and every class stay represented),
 //! packed as little-endian `i16` triples (x cm, y cm, class) in base64. Correlation matrices
-//! (integer percent, packed as `i8` in base64) are kept for evenly spaced snapshots up to
-//! `max_corr_values` entries per run; the page shows the latest kept one at or before the
-//! current step and says which step it is from.
+//! (their lower triangle in integer percent, packed as `i8` in base64) are kept for evenly
+//! spaced snapshots up to `max_corr_values` entries per run, the last one always; the page
+//! shows the latest kept one at or before the current step and says which step it is from.
+//! Particles (at most 100 per step in the record) are kept as `[x, y, φ, weight]`.
+//!
+//! A full EKF updates every correlated line a little at every step, and the chains' open ends
+//! move with them: a line's update is kept only once the line on the page would be more than
+//! `line_tolerance` (1 cm) off the record's (ends and r; α by 1 mrad; variances by 10 %), a
+//! chain state only once a chain changed its lines or an open end moved more than
+//! `chain_tolerance` (5 cm). Created, merged and dropped lines are always kept, and every
+//! snapshot (every 50 steps) carries the exact state, so what the page draws is never more
+//! than the tolerance off, and exact at each snapshot.
 
 use crate::output::figures::analysis::{events, GhostJudge};
 use crate::output::figures::geometry::Ellipse;
@@ -33,12 +42,53 @@ pub struct ReplayOptions {
     pub max_points: usize,
     /// Correlation entries kept per run, over all kept snapshots.
     pub max_corr_values: usize,
+    /// A line's update is left out while the line drawn (its last kept state) is within this
+    /// many metres of the record's (both ends, and r), and within `tolerance / 10 m` radians
+    /// in α and 10 % in each variance; 0 keeps every update that changes anything. Metres
+    /// (default 0.01).
+    pub line_tolerance: f64,
+    /// A chain state is left out while no chain changed its lines or closed, and no open end
+    /// moved more than this many metres from the one drawn; 0 keeps every change. Metres
+    /// (default 0.05).
+    pub chain_tolerance: f64,
 }
 
 impl Default for ReplayOptions {
     fn default() -> Self {
-        ReplayOptions { max_points: 300_000, max_corr_values: 1_500_000 }
+        ReplayOptions { max_points: 300_000, max_corr_values: 1_500_000, line_tolerance: 0.01, chain_tolerance: 0.05 }
     }
+}
+
+/// A line's state as the page draws it: α, r, covariance, segment.
+type Shown = (f64, f64, [f64; 3], [[f64; 2]; 2]);
+
+/// Whether the page must carry a line's update from `shown` (its state on the page) to `now`
+/// (see [`ReplayOptions::line_tolerance`]).
+fn line_moved(shown: &Shown, now: &Shown, tolerance: f64) -> bool {
+    let (a0, r0, c0, s0) = shown;
+    let (a1, r1, c1, s1) = now;
+    let far = |p: [f64; 2], q: [f64; 2]| (p[0] - q[0]).hypot(p[1] - q[1]) > tolerance;
+    let var = |x: f64, y: f64| (x - y).abs() > 0.1 * x.abs().max(y.abs());
+    far(s0[0], s1[0])
+        || far(s0[1], s1[1])
+        || (r0 - r1).abs() > tolerance
+        || smartrob_slam::wrap_angle(a0 - a1).abs() > tolerance / 10.0
+        || var(c0[0], c1[0])
+        || var(c0[2], c1[2])
+        || (c0[1] - c1[1]).abs() > 0.1 * (c0[0] * c0[2]).abs().sqrt()
+}
+
+/// Whether the page must carry a chain state `now` after `shown` (see
+/// [`ReplayOptions::chain_tolerance`]).
+fn chains_moved(shown: &[StepChain], now: &[StepChain], tolerance: f64) -> bool {
+    shown.len() != now.len()
+        || shown.iter().zip(now).any(|(a, b)| {
+            a.id != b.id
+                || a.lines != b.lines
+                || a.closed != b.closed
+                || a.open_ends.len() != b.open_ends.len()
+                || a.open_ends.iter().zip(&b.open_ends).any(|(p, q)| (p[0] - q[0]).hypot(p[1] - q[1]) > tolerance)
+        })
 }
 
 fn r4(v: f64) -> f64 {
@@ -106,6 +156,10 @@ pub fn run_data(run: &RunSteps, options: &ReplayOptions) -> (Value, usize) {
     let mut assoc = Vec::with_capacity(n);
     let mut movers = Vec::new();
     let mut particles = Vec::new();
+    let mut goal: Vec<Option<[f64; 2]>> = Vec::with_capacity(n);
+    // The lines and chains as the page draws them, to leave out what would not show.
+    let mut shown: std::collections::BTreeMap<u32, Shown> = std::collections::BTreeMap::new();
+    let mut shown_chains: Vec<StepChain> = Vec::new();
     let mut snaps = Vec::new();
     let mut chains = Vec::new();
     let mut pts: Vec<u8> = Vec::new();
@@ -116,7 +170,7 @@ pub fn run_data(run: &RunSteps, options: &ReplayOptions) -> (Value, usize) {
     let corr_sizes: Vec<usize> = run
         .steps
         .iter()
-        .map(|s| s.snapshot.as_ref().and_then(|sn| sn.corr.as_ref()).map_or(0, |c| c.values.len()))
+        .map(|s| s.snapshot.as_ref().and_then(|sn| sn.corr.as_ref()).map_or(0, |c| c.lower.len()))
         .collect();
     let corr_total: usize = corr_sizes.iter().sum();
     let corr_stride = corr_total.div_ceil(options.max_corr_values.max(1)).max(1);
@@ -160,6 +214,21 @@ pub fn run_data(run: &RunSteps, options: &ReplayOptions) -> (Value, usize) {
         let ch: Vec<Value> = s
             .changes
             .iter()
+            .filter(|c| {
+                if c.op != ChangeOp::Updated {
+                    match c.op {
+                        ChangeOp::Created => shown.insert(c.id, (c.alpha, c.r, c.cov, c.segment)),
+                        _ => shown.remove(&c.id),
+                    };
+                    return true;
+                }
+                let now = (c.alpha, c.r, c.cov, c.segment);
+                let keep = shown.get(&c.id).is_none_or(|was| line_moved(was, &now, options.line_tolerance));
+                if keep {
+                    shown.insert(c.id, now);
+                }
+                keep
+            })
             .map(|c| {
                 let op = match c.op {
                     ChangeOp::Created => 0,
@@ -221,10 +290,12 @@ pub fn run_data(run: &RunSteps, options: &ReplayOptions) -> (Value, usize) {
             movers.push(json!([i, m]));
         }
         if let Some(p) = &s.particles {
-            let stride = p.len().div_ceil(200).max(1);
-            let kept: Vec<[f64; 3]> = p.iter().step_by(stride).map(|q| [r4(q[0]), r4(q[1]), r4(q[2])]).collect();
+            let stride = p.len().div_ceil(crate::output::steps::MAX_PARTICLES).max(1);
+            let kept: Vec<[f64; 4]> =
+                p.iter().step_by(stride).map(|q| [r4(q[0]), r4(q[1]), r4(q[2]), sig4(q[3])]).collect();
             particles.push(json!([i, kept]));
         }
+        goal.push(s.explorer.as_ref().and_then(|e| e.goal));
         if let Some(sn) = &s.snapshot {
             // Ghost flags of the snapshot's lines, with a judge of its own so the change flags
             // above stay in step order.
@@ -263,13 +334,18 @@ pub fn run_data(run: &RunSteps, options: &ReplayOptions) -> (Value, usize) {
                         StateRow::Pose(p) => json!(p),
                     })
                     .collect();
-                let bytes: Vec<u8> = c.values.iter().map(|v| v.to_le_bytes()[0]).collect();
-                Some(json!({"ids": ids, "values": base64(&bytes)}))
+                let bytes: Vec<u8> = c.lower.iter().map(|v| v.to_le_bytes()[0]).collect();
+                Some(json!({"ids": ids, "lower": base64(&bytes)}))
             });
             snaps.push(json!({"i": i, "lines": lines, "corr": corr, "chains": chains_json(&sn.chains)}));
-        }
-        if let Some(c) = &s.chains {
-            chains.push(json!({"i": i, "chains": chains_json(c)}));
+            // From a snapshot on, the page draws its exact state.
+            shown = sn.lines.iter().map(|l| (l.id, (l.alpha, l.r, l.cov, l.segment))).collect();
+            shown_chains.clone_from(&sn.chains);
+        } else if let Some(c) = &s.chains {
+            if chains_moved(&shown_chains, c, options.chain_tolerance) {
+                chains.push(json!({"i": i, "chains": chains_json(c)}));
+                shown_chains.clone_from(c);
+            }
         }
         // Scan points: every k-th, robot frame, cm.
         pts_at.push(kept_points);
@@ -319,6 +395,7 @@ pub fn run_data(run: &RunSteps, options: &ReplayOptions) -> (Value, usize) {
         "assoc": assoc,
         "movers": movers,
         "particles": particles,
+        "goal": goal,
         "snaps": snaps,
         "chains": chains,
         "events": evs,
@@ -358,6 +435,154 @@ pub fn replay_html(runs: &[RunSteps], options: &ReplayOptions) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::FRAC_PI_2;
+
+    use crate::output::figures::record::LineState;
+    use crate::output::steps::{
+        Snapshot, SnapshotLine, StepChange, StepRecord, StepsHeader, StepsKind, STEPS_FORMAT, STEPS_VERSION,
+    };
+    use std::collections::BTreeMap;
+
+    /// A record of `n` steps: line 0 slides 1 mm per step along its normal, line 1 stays and
+    /// is updated every step, line 2 is created at step 10 and dropped at step 80; a snapshot
+    /// every 50 steps.
+    fn drifting(n: usize) -> RunSteps {
+        let line0 = |k: usize| {
+            let r = 2.0 + 0.001 * k as f64;
+            (FRAC_PI_2, r, [1e-6, 0.0, 1e-6], [[0.0, r], [3.0, r]])
+        };
+        let line1 = (0.0, 1.0, [2e-6, 0.0, 4e-6], [[1.0, 0.0], [1.0, 1.5]]);
+        let change = |op, id, l: (f64, f64, [f64; 3], [[f64; 2]; 2])| StepChange {
+            op,
+            id,
+            into: None,
+            alpha: l.0,
+            r: l.1,
+            cov: l.2,
+            segment: l.3,
+        };
+        let steps = (0..n)
+            .map(|k| {
+                let op = if k == 0 { ChangeOp::Created } else { ChangeOp::Updated };
+                let mut changes = vec![change(op, 0, line0(k)), change(op, 1, line1)];
+                if k == 10 {
+                    changes.push(change(ChangeOp::Created, 2, line1));
+                }
+                if k == 80 {
+                    changes.push(change(ChangeOp::Dropped, 2, line1));
+                }
+                let lines: Vec<SnapshotLine> = [(0, line0(k)), (1, line1)]
+                    .into_iter()
+                    .chain((10..80).contains(&k).then_some((2, line1)))
+                    .map(|(id, l)| SnapshotLine { id, alpha: l.0, r: l.1, cov: l.2, segment: l.3, observations: 1 })
+                    .collect();
+                StepRecord {
+                    step: k,
+                    t: k as f64,
+                    pose: [0.0; 3],
+                    cov: [1e-4, 0.0, 0.0, 0.0, 1e-4, 0.0, 0.0, 0.0, 1e-4],
+                    truth: None,
+                    odom: [0.0; 3],
+                    nees: None,
+                    nis: None,
+                    points_robot: vec![],
+                    segments: vec![],
+                    associations: vec![],
+                    changes,
+                    chains: None,
+                    explorer: None,
+                    movers: None,
+                    particles: None,
+                    snapshot: (k % 50 == 0).then(|| Snapshot { lines, chains: vec![], corr: None }),
+                }
+            })
+            .collect();
+        let header = StepsHeader {
+            format: STEPS_FORMAT.to_string(),
+            version: STEPS_VERSION,
+            kind: StepsKind::Slam,
+            name: "drift".to_string(),
+            filter: "full".to_string(),
+            seed: None,
+            map_to_world: None,
+            snapshot_every: 50,
+            truth_segments: None,
+            truth_circles: None,
+            config: json!({}),
+        };
+        RunSteps { path: "drift".into(), header, steps }
+    }
+
+    /// The lines the page draws at step `i`, rebuilt from its data as `linesAt` in replay.js.
+    fn page_lines(data: &Value, i: usize) -> BTreeMap<u64, Vec<f64>> {
+        let snap = data["snaps"].as_array().unwrap().iter().filter(|s| s["i"].as_u64().unwrap() as usize <= i).last();
+        let mut lines = BTreeMap::new();
+        let mut from = 0;
+        if let Some(s) = snap {
+            for l in s["lines"].as_array().unwrap() {
+                let v: Vec<f64> = l.as_array().unwrap().iter().map(|x| x.as_f64().unwrap_or(0.0)).collect();
+                lines.insert(v[0] as u64, v[1..].to_vec());
+            }
+            from = s["i"].as_u64().unwrap() as usize + 1;
+        }
+        for k in from..=i {
+            for c in data["changes"][k].as_array().unwrap() {
+                let v: Vec<f64> = c.as_array().unwrap().iter().map(|x| x.as_f64().unwrap_or(0.0)).collect();
+                if v[0] >= 2.0 {
+                    lines.remove(&(v[1] as u64));
+                } else {
+                    lines.insert(v[1] as u64, v[3..].to_vec());
+                }
+            }
+        }
+        lines
+    }
+
+    #[test]
+    fn line_updates_are_kept_once_they_would_show_and_the_page_stays_within_the_tolerance() {
+        let run = drifting(120);
+        let options = ReplayOptions::default();
+        let (data, _) = run_data(&run, &options);
+        let kept: usize = data["changes"].as_array().unwrap().iter().map(|c| c.as_array().unwrap().len()).sum();
+        let all: usize = run.steps.iter().map(|s| s.changes.len()).sum();
+        // Line 0 moves 1 mm a step: about one update in 10 (after each snapshot again); line 1
+        // never moves: only its creation; line 2: created and dropped.
+        assert!(kept < all / 5, "kept {kept} of {all} changes");
+        for i in 0..run.steps.len() {
+            let exact: BTreeMap<u32, LineState> = run.lines_at(i);
+            let page = page_lines(&data, i);
+            assert_eq!(
+                page.keys().map(|&k| k as u32).collect::<Vec<_>>(),
+                exact.keys().copied().collect::<Vec<_>>(),
+                "step {i}"
+            );
+            for (id, l) in &exact {
+                let p = &page[&u64::from(*id)];
+                let off = (p[1] - l.r).abs().max((p[6] - l.segment[0][1]).abs()).max((p[8] - l.segment[1][1]).abs());
+                assert!(off <= options.line_tolerance + 1e-9, "step {i}, line {id}: {off} m off");
+                if i % 50 == 0 {
+                    assert_eq!(off, 0.0, "step {i}: a snapshot is exact");
+                }
+            }
+        }
+        // A zero tolerance keeps every change.
+        let (data, _) = run_data(&run, &ReplayOptions { line_tolerance: 0.0, ..options });
+        let kept: usize = data["changes"].as_array().unwrap().iter().map(|c| c.as_array().unwrap().len()).sum();
+        assert_eq!(kept, all - 119, "every change but line 1's 119 updates that change nothing");
+    }
+
+    #[test]
+    fn chain_states_are_kept_when_the_chains_change_or_an_open_end_moves() {
+        let chain =
+            |end: f64, closed: bool| StepChain { id: 0, lines: vec![0, 1], closed, open_ends: vec![[end, 0.0]] };
+        assert!(!chains_moved(&[chain(1.0, false)], &[chain(1.04, false)], 0.05));
+        assert!(chains_moved(&[chain(1.0, false)], &[chain(1.06, false)], 0.05));
+        assert!(chains_moved(&[chain(1.0, false)], &[chain(1.0, true)], 0.05));
+        assert!(chains_moved(&[chain(1.0, false)], &[], 0.05));
+        let mut other = chain(1.0, false);
+        other.lines.push(2);
+        assert!(chains_moved(&[chain(1.0, false)], &[other], 0.05));
+    }
 
     #[test]
     fn base64_matches_the_standard_alphabet() {

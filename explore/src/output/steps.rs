@@ -1,8 +1,16 @@
-//! The per-step record `steps.jsonl.gz`, version 1 (schema in `STEPS_SCHEMA.md` and DESIGN.md):
+//! The per-step record `steps.jsonl.gz`, version 2 (schema in README and DESIGN.md):
 //! gzip-compressed JSON lines, a [`StepsHeader`] then one [`StepRecord`] per SLAM step. Entry
-//! points: [`StepsWriter`] (writes a run's record atomically), [`read_steps`] (reads one back,
-//! naming the line of any error), [`replay_changes`] (the map lines after replaying the steps'
-//! changes from an empty map) and [`round4`]/[`round3`] (the rounding of every number written).
+//! points: [`StepsWriter`] (writes a run's record atomically), [`read_steps`] (reads version 1
+//! or 2 back, naming the line of any error), [`replay_changes`] (the map lines after replaying
+//! the steps' changes from an empty map), [`Correlation::from_covariance`] and
+//! [`round4`]/[`round_sig4`]/[`round3`] (the rounding of every number written).
+//!
+//! Version 2 differs from version 1 in three things: every (α, r) covariance (segments,
+//! changes, snapshot lines) is written to 4 significant digits instead of 4 decimals (version 1
+//! wrote the typical 1e-6 variances as 0); the scan points are `points_mm`, integer millimetres
+//! (version 1: `points_robot`, metres: the same values, a quarter fewer bytes and cheaper to
+//! write); and a snapshot's correlation matrix is written as its lower triangle (`lower`),
+//! which version 1 never wrote.
 
 use crate::output::OutputError;
 use flate2::read::MultiGzDecoder;
@@ -15,20 +23,25 @@ use std::path::{Path, PathBuf};
 
 /// The `format` of the header line.
 pub const STEPS_FORMAT: &str = "smartrob-steps";
-/// The `version` of the header line.
-pub const STEPS_VERSION: u32 = 1;
+/// The `version` of the header line that [`StepsWriter`] writes.
+pub const STEPS_VERSION: u32 = 2;
+/// The oldest `version` that [`read_steps`] reads.
+pub const STEPS_OLDEST_VERSION: u32 = 1;
 /// The file name in a run folder.
 pub const STEPS_FILE: &str = "steps.jsonl.gz";
+/// The most particles a step keeps.
+pub const MAX_PARTICLES: usize = 100;
 
-/// A number rounded to 4 decimals, as every number of the record but points is written.
+/// A number rounded to 4 decimals, as every number of the record is written but points (see
+/// [`round3`]) and covariances (see [`round_sig4`]).
 #[must_use]
 pub fn round4(v: f64) -> f64 {
     (v * 1e4).round() / 1e4
 }
 
-/// A number rounded to 4 significant digits, as the pose covariance is written (its entries
-/// are often below 1e-4 m², which 4 decimals would write as 0). Zero and non-finite values are
-/// returned unchanged.
+/// A number rounded to 4 significant digits, as every covariance is written (pose and (α, r):
+/// their entries are often below 1e-4, which 4 decimals would write as 0). Zero and
+/// non-finite values are returned unchanged.
 #[must_use]
 pub fn round_sig4(v: f64) -> f64 {
     if v == 0.0 || !v.is_finite() {
@@ -42,6 +55,53 @@ pub fn round_sig4(v: f64) -> f64 {
 #[must_use]
 pub fn round3(v: f64) -> f64 {
     (v * 1e3).round() / 1e3
+}
+
+/// The scan points of a step as integer millimetres (`[[x, y, seg], …]`), metres in memory.
+mod points_mm {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    fn mm(v: f64) -> i64 {
+        // Finite by construction (scan returns); clamp what is not.
+        if v.is_finite() {
+            (v * 1e3).round() as i64
+        } else {
+            0
+        }
+    }
+
+    pub(super) fn serialize<S: Serializer>(points: &[(f64, f64, i32)], s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(points.iter().map(|&(x, y, seg)| (mm(x), mm(y), seg)))
+    }
+
+    pub(super) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<(f64, f64, i32)>, D::Error> {
+        let raw = Vec::<(i64, i64, i32)>::deserialize(d)?;
+        Ok(raw.into_iter().map(|(x, y, seg)| (x as f64 / 1e3, y as f64 / 1e3, seg)).collect())
+    }
+}
+
+/// A version 1 step line as version 2 reads it: `points_robot` (metres) becomes `points_mm`.
+fn upgrade_v1(mut value: serde_json::Value) -> serde_json::Value {
+    if let Some(step) = value.as_object_mut() {
+        if let Some(points) = step.remove("points_robot") {
+            let mm = |v: &serde_json::Value| {
+                v.as_f64().map_or(serde_json::Value::Null, |m| ((m * 1e3).round() as i64).into())
+            };
+            let converted = match points {
+                serde_json::Value::Array(list) => serde_json::Value::Array(
+                    list.iter()
+                        .map(|p| match p.as_array().map(Vec::as_slice) {
+                            Some([x, y, seg]) => serde_json::json!([mm(x), mm(y), seg]),
+                            _ => p.clone(),
+                        })
+                        .collect(),
+                ),
+                other => other,
+            };
+            step.insert("points_mm".to_string(), converted);
+        }
+    }
+    value
 }
 
 /// What produced the record.
@@ -59,7 +119,7 @@ pub enum StepsKind {
 pub struct StepsHeader {
     /// Always [`STEPS_FORMAT`].
     pub format: String,
-    /// Always [`STEPS_VERSION`].
+    /// [`STEPS_VERSION`] when written; 1 or 2 when read.
     pub version: u32,
     /// What produced it.
     pub kind: StepsKind,
@@ -209,13 +269,66 @@ pub enum StateRow {
     Pose(String),
 }
 
-/// The correlation matrix of the state.
+/// The correlation matrix of the state (x, y, φ, then α and r of every line in id order), in
+/// integer percent (−100…100), stored as its lower triangle.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Correlation {
-    /// Row labels: pose, then (α, r) per line.
+    /// Row labels: `"x"`, `"y"`, `"phi"`, then each line id twice (its α row, then its r row).
     pub ids: Vec<StateRow>,
-    /// Row-major, integer percent (−100…100).
-    pub values: Vec<i8>,
+    /// The lower triangle with the diagonal, row by row: entry (i, j), j ≤ i, at i(i+1)/2 + j.
+    pub lower: Vec<i8>,
+}
+
+impl Correlation {
+    /// The correlation matrix of a joint covariance `p` of the pose and the lines `line_ids`
+    /// (in the order of `p`'s rows: x, y, φ, then α and r per line): ρᵢⱼ = Pᵢⱼ / √(Pᵢᵢ Pⱼⱼ),
+    /// rounded to integer percent. An entry of a row with a variance that is not positive is
+    /// 0 (also on the diagonal).
+    ///
+    /// # Errors
+    /// `p` is not square of size 3 + 2 × `line_ids.len()` (names both sizes).
+    pub fn from_covariance(p: &nalgebra::DMatrix<f64>, line_ids: &[u32]) -> Result<Correlation, String> {
+        let n = 3 + 2 * line_ids.len();
+        if p.nrows() != n || p.ncols() != n {
+            return Err(format!(
+                "a state covariance of {}×{} for {} lines (expected {n}×{n})",
+                p.nrows(),
+                p.ncols(),
+                line_ids.len()
+            ));
+        }
+        let sd: Vec<f64> = (0..n).map(|i| if p[(i, i)] > 0.0 { p[(i, i)].sqrt() } else { 0.0 }).collect();
+        let mut lower = Vec::with_capacity(n * (n + 1) / 2);
+        for i in 0..n {
+            for j in 0..=i {
+                let d = sd[i] * sd[j];
+                let rho = if d > 0.0 { p[(i, j)] / d } else { 0.0 };
+                lower.push(if rho.is_finite() { (100.0 * rho).round().clamp(-100.0, 100.0) as i8 } else { 0 });
+            }
+        }
+        let mut ids =
+            vec![StateRow::Pose("x".to_string()), StateRow::Pose("y".to_string()), StateRow::Pose("phi".to_string())];
+        for &id in line_ids {
+            ids.extend([StateRow::Line(id), StateRow::Line(id)]);
+        }
+        Ok(Correlation { ids, lower })
+    }
+
+    /// The number of state rows.
+    #[must_use]
+    pub fn size(&self) -> usize {
+        self.ids.len()
+    }
+
+    /// Entry (i, j) in percent; `None` outside the matrix or the stored triangle.
+    #[must_use]
+    pub fn get(&self, i: usize, j: usize) -> Option<i8> {
+        let (a, b) = if j <= i { (i, j) } else { (j, i) };
+        if a >= self.size() {
+            return None;
+        }
+        self.lower.get(a * (a + 1) / 2 + b).copied()
+    }
 }
 
 /// A full map snapshot.
@@ -249,7 +362,10 @@ pub struct StepRecord {
     pub nees: Option<f64>,
     /// Mean NIS of the matched observations.
     pub nis: Option<f64>,
-    /// Every valid scan return `[x, y, seg]`, robot frame; `seg` indexes `segments` or is −1.
+    /// Every valid scan return `(x, y, seg)`, robot frame, metres; `seg` indexes `segments` or
+    /// is −1. Written as `"points_mm": [[x, y, seg], …]` with x, y in integer millimetres
+    /// (version 1: `"points_robot"`, metres to 3 decimals).
+    #[serde(rename = "points_mm", with = "points_mm")]
     pub points_robot: Vec<(f64, f64, i32)>,
     /// The extracted segments, robot frame.
     pub segments: Vec<StepSegment>,
@@ -265,7 +381,9 @@ pub struct StepRecord {
     /// People (x, y, radius), map frame, truth (explore runs with movers only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub movers: Option<Vec<[f64; 3]>>,
-    /// Particles (x, y, φ, weight) (particle filter only).
+    /// Particles (x, y, φ, weight), map frame, at most [`MAX_PARTICLES`]: every k-th of the
+    /// filter's cloud with k = ⌈n / 100⌉, weights renormalised over the kept ones; x, y in mm,
+    /// φ in mrad, the weight to 4 significant digits (particle filter only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub particles: Option<Vec<[f64; 4]>>,
     /// A full map snapshot (every `snapshot_every` steps, step 0 and the last step).
@@ -350,7 +468,8 @@ impl Drop for StepsWriter {
     }
 }
 
-/// Reads a `steps.jsonl.gz` (or an uncompressed `.jsonl`): the header and every step.
+/// Reads a `steps.jsonl.gz` (or an uncompressed `.jsonl`) of version 1 or 2: the header and
+/// every step (a version 1 file reads the same, with its coarser covariances).
 ///
 /// # Errors
 /// I/O and gzip errors, a header of another format or version, or a line that is not a step
@@ -383,20 +502,26 @@ pub fn read_steps(path: &Path) -> Result<(StepsHeader, Vec<StepRecord>), OutputE
             None => {
                 let h: StepsHeader =
                     serde_json::from_str(&text).map_err(|e| malformed(n, format!("not a steps header: {e}")))?;
-                if h.format != STEPS_FORMAT || h.version != STEPS_VERSION {
+                if h.format != STEPS_FORMAT || !(STEPS_OLDEST_VERSION..=STEPS_VERSION).contains(&h.version) {
                     return Err(malformed(
                         n,
                         format!(
-                            "format {:?} version {} (expected {STEPS_FORMAT:?} version {STEPS_VERSION})",
+                            "format {:?} version {} (expected {STEPS_FORMAT:?} version {STEPS_OLDEST_VERSION} to {STEPS_VERSION})",
                             h.format, h.version
                         ),
                     ));
                 }
                 header = Some(h);
             }
-            Some(_) => {
-                let s: StepRecord =
-                    serde_json::from_str(&text).map_err(|e| malformed(n, format!("not a step record: {e}")))?;
+            Some(h) => {
+                let s: StepRecord = if h.version == 1 {
+                    serde_json::from_str(&text)
+                        .map(upgrade_v1)
+                        .and_then(serde_json::from_value)
+                        .map_err(|e| malformed(n, format!("not a step record: {e}")))?
+                } else {
+                    serde_json::from_str(&text).map_err(|e| malformed(n, format!("not a step record: {e}")))?
+                };
                 steps.push(s);
             }
         }
@@ -431,6 +556,9 @@ mod tests {
     #[test]
     fn four_significant_digits_keep_small_variances() {
         assert_eq!(round_sig4(1.234567e-6), 1.235e-6);
+        assert_eq!(round_sig4(3.0e-7), 3.0e-7);
+        assert!((round_sig4(2.718_281_8e-9) / 2.718e-9 - 1.0).abs() < 1e-12);
+        assert_eq!(round4(3.0e-7), 0.0, "4 decimals would lose it");
         assert_eq!(round_sig4(-0.012345), -0.01235);
         assert_eq!(round_sig4(123456.0), 123500.0);
         assert_eq!(round_sig4(0.0), 0.0);
@@ -493,7 +621,7 @@ mod tests {
                 chains: vec![],
                 corr: Some(Correlation {
                     ids: vec![StateRow::Pose("x".to_string()), StateRow::Line(4)],
-                    values: vec![100, -3, -3, 100],
+                    lower: vec![100, -3, 100],
                 }),
             }),
         }
@@ -533,7 +661,8 @@ mod tests {
         let third: serde_json::Value = serde_json::from_str(text.lines().nth(2).unwrap()).unwrap();
         assert!(third.get("chains").is_none() && third.get("movers").is_none(), "absent keys: {third}");
         assert!(third["truth"].is_null() && third["nis"].is_null(), "null keys: {third}");
-        assert_eq!(second["points_robot"][1], serde_json::json!([2.0, -1.0, -1]));
+        assert_eq!(second["points_mm"][1], serde_json::json!([2000, -1000, -1]), "points in integer mm");
+        assert!(second.get("points_robot").is_none());
         let map = replay_changes(&back);
         assert_eq!(map.keys().copied().collect::<Vec<_>>(), vec![0]);
         assert_eq!(map[&0].r, 1.2);
@@ -552,10 +681,10 @@ mod tests {
         std::fs::write(&path, "{\"format\": \"smartrob-map\", \"version\": 1}\n").unwrap();
         let err = read_steps(&path).unwrap_err().to_string();
         assert!(err.contains(":1:") && err.contains("steps header"), "{err}");
-        let other = serde_json::to_string(&StepsHeader { version: 2, ..header() }).unwrap();
+        let other = serde_json::to_string(&StepsHeader { version: STEPS_VERSION + 1, ..header() }).unwrap();
         std::fs::write(&path, format!("{other}\n")).unwrap();
         let err = read_steps(&path).unwrap_err().to_string();
-        assert!(err.contains(":1:") && err.contains("version 2"), "{err}");
+        assert!(err.contains(":1:") && err.contains(&format!("version {}", STEPS_VERSION + 1)), "{err}");
         std::fs::write(&path, "").unwrap();
         assert!(read_steps(&path).unwrap_err().to_string().contains("no header"));
         // A truncated gzip stream is an error naming the line, not a panic.
@@ -571,6 +700,56 @@ mod tests {
         assert!(err.contains("steps.jsonl.gz:"), "{err}");
         let err = read_steps(Path::new("/no/such/steps.jsonl.gz")).unwrap_err().to_string();
         assert!(err.contains("/no/such/steps.jsonl.gz"), "{err}");
+    }
+
+    #[test]
+    fn version_1_files_still_read() {
+        let path = temp("version-1").with_extension("");
+        let v1 = serde_json::to_string(&StepsHeader { version: 1, ..header() }).unwrap();
+        let v2 = step(1, vec![change(ChangeOp::Created, 0, None, 1.0)]);
+        let mut record = serde_json::to_value(&v2).unwrap();
+        // Version 1 wrote covariances to 4 decimals, points in metres, never a correlation matrix.
+        record["changes"][0]["cov"] = serde_json::json!([0.0001, 0.0, 0.0002]);
+        let points = record.as_object_mut().unwrap().remove("points_mm").unwrap();
+        assert_eq!(points, serde_json::json!([[1000, 500, 0], [2000, -1000, -1]]));
+        record["points_robot"] = serde_json::json!([[1.0, 0.5, 0], [2.0, -1.0, -1]]);
+        std::fs::write(&path, format!("{v1}\n{record}\n")).unwrap();
+        let (h, steps) = read_steps(&path).unwrap();
+        assert_eq!((h.version, steps.len()), (1, 1));
+        assert_eq!(steps[0], v2, "a version 1 line reads as the version 2 record");
+    }
+
+    #[test]
+    fn correlation_of_a_known_covariance() {
+        // x, y, φ and one line (α, r): σ = 0.1, 0.2, 0.01, 0.001, 0.002.
+        let sd = [0.1, 0.2, 0.01, 0.001, 0.002];
+        let rho = |i: usize, j: usize| match (i.min(j), i.max(j)) {
+            (a, b) if a == b => 1.0,
+            (0, 1) => 0.5,
+            (2, 3) => -0.254,
+            (3, 4) => 0.996,
+            _ => 0.0,
+        };
+        let p = nalgebra::DMatrix::from_fn(5, 5, |i, j| rho(i, j) * sd[i] * sd[j]);
+        let c = Correlation::from_covariance(&p, &[7]).unwrap();
+        assert_eq!(c.ids.len(), 5);
+        assert_eq!(c.ids[3], StateRow::Line(7));
+        assert_eq!(c.ids[4], StateRow::Line(7));
+        assert_eq!(c.lower.len(), 15, "the lower triangle of 5 × 5 with the diagonal");
+        for i in 0..5 {
+            for j in 0..5 {
+                let want = (100.0 * rho(i, j)).round() as i8;
+                assert_eq!(c.get(i, j), Some(want), "({i}, {j})");
+            }
+        }
+        assert_eq!(c.get(5, 0), None);
+        // A row without variance is 0, diagonal included; a wrong size is an error.
+        let mut q = p.clone();
+        q[(1, 1)] = 0.0;
+        let c = Correlation::from_covariance(&q, &[7]).unwrap();
+        assert_eq!((c.get(1, 1), c.get(1, 0), c.get(0, 0)), (Some(0), Some(0), Some(100)));
+        let err = Correlation::from_covariance(&p, &[7, 8]).unwrap_err();
+        assert!(err.contains("5×5") && err.contains("7×7"), "{err}");
     }
 
     #[test]

@@ -309,7 +309,7 @@ impl Pipeline {
         self.record.source = source;
         self.record.duration = duration.unwrap_or_else(|| self.first_time.map_or(0.0, |t0| self.last_time - t0));
         if let Some(steps) = self.steps.take() {
-            steps.finish()?;
+            steps.finish(&self.slam)?;
         }
         Ok(self.record)
     }

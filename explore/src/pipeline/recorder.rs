@@ -2,17 +2,19 @@
 //! has after each filter update: the extraction, the update report, the map before and after
 //! (map changes are the difference of the two by line id), the chains when they change, and the
 //! explorer's state. It only reads the filter, so recording never changes a run. The run's
-//! thread only copies what it needs (the maps, the extraction, the report); turning that into
-//! records (rounding, map differences, chains), serialising and compressing run on a worker
-//! thread, so that recording costs the run little wall time. Entry point: [`StepRecorder`].
+//! thread only copies what it needs (the maps, the extraction, the report, at snapshot steps
+//! the joint state covariance, the particle cloud where there is one); turning that into
+//! records (rounding, map differences, chains, correlations, particle decimation), serialising
+//! and compressing run on a worker thread, so that recording costs the run little wall time.
+//! Entry point: [`StepRecorder`].
 
 use crate::output::steps::{
-    round3, round4, round_sig4, ChangeOp, Outcome, Snapshot, SnapshotLine, StepAssociation, StepChain, StepChange,
-    StepExplorer, StepRecord, StepSegment, StepsHeader, StepsWriter,
+    round3, round4, round_sig4, ChangeOp, Correlation, Outcome, Snapshot, SnapshotLine, StepAssociation, StepChain,
+    StepChange, StepExplorer, StepRecord, StepSegment, StepsHeader, StepsWriter, MAX_PARTICLES,
 };
 use crate::output::OutputError;
 use crate::pipeline::process::FrameTruth;
-use nalgebra::{Matrix2, Matrix3, Point2, Vector3};
+use nalgebra::{DMatrix, Matrix2, Matrix3, Point2, Vector3};
 use smartrob_slam::chain::{build_chains, Chain, ChainConfig};
 use smartrob_slam::features::Extraction;
 use smartrob_slam::filter::{RejectReason, Slam, UpdateReport};
@@ -25,8 +27,14 @@ use std::thread::JoinHandle;
 /// Records one [`StepRecord`] per update through a worker thread.
 #[derive(Debug)]
 pub struct StepRecorder {
-    sender: Option<SyncSender<Message>>,
+    sender: Option<SyncSender<Vec<Message>>>,
+    /// Messages not yet handed to the worker (sent [`BATCH`] at a time: one wake-up of the
+    /// worker per batch instead of one per message).
+    batch: Vec<Message>,
     worker: Option<JoinHandle<Result<(), OutputError>>>,
+    /// Updates recorded so far.
+    steps: usize,
+    snapshot_every: usize,
 }
 
 /// What the run's thread hands the worker.
@@ -36,6 +44,8 @@ enum Message {
     Step(Box<RawStep>),
     /// The explorer's state after the last update.
     Explorer(String, Option<Point2<f64>>),
+    /// The joint state covariance at the end of the run, for the last step's snapshot.
+    Final(Box<DMatrix<f64>>),
 }
 
 /// The raw material of one step's record.
@@ -50,17 +60,40 @@ struct RawStep {
     extraction: Extraction,
     report: UpdateReport,
     known: FrameTruth,
+    /// The joint state covariance (snapshot steps only).
+    state: Option<DMatrix<f64>>,
+    /// The particle cloud (particle filter only).
+    particles: Vec<(Pose2, f64)>,
 }
 
-/// Updates queued for the worker before the run waits for it.
-const QUEUE: usize = 256;
+/// Messages handed to the worker at a time (two per update: the update and the explorer's state).
+const BATCH: usize = 32;
+/// Batches queued for the worker before the run waits for it (256 updates).
+const QUEUE: usize = 16;
 
 fn pose3(p: Pose2) -> [f64; 3] {
     [round4(p.x), round4(p.y), round4(p.phi)]
 }
 
+/// An (α, r) covariance as the record writes it: `[a, b, c]`, 4 significant digits.
 fn cov2(c: &Matrix2<f64>) -> [f64; 3] {
-    [round4(c[(0, 0)]), round4(c[(0, 1)]), round4(c[(1, 1)])]
+    [round_sig4(c[(0, 0)]), round_sig4(c[(0, 1)]), round_sig4(c[(1, 1)])]
+}
+
+/// The particles as the record writes them: every k-th of the cloud with k = ⌈n / 100⌉ (at
+/// most [`MAX_PARTICLES`]), weights renormalised over the kept ones (equal weights when they
+/// sum to zero or are not finite), x, y in mm, φ in mrad, weights to 4 significant digits.
+pub(crate) fn decimate_particles(cloud: &[(Pose2, f64)]) -> Vec<[f64; 4]> {
+    let stride = cloud.len().div_ceil(MAX_PARTICLES).max(1);
+    let kept: Vec<&(Pose2, f64)> = cloud.iter().step_by(stride).collect();
+    let total: f64 = kept.iter().map(|(_, w)| *w).sum();
+    let equal = !(total > 0.0 && total.is_finite());
+    kept.iter()
+        .map(|(p, w)| {
+            let w = if equal { 1.0 / kept.len() as f64 } else { w / total };
+            [round3(p.x), round3(p.y), round3(p.phi), round_sig4(w)]
+        })
+        .collect()
 }
 
 fn point(p: Point2<f64>) -> [f64; 2] {
@@ -154,15 +187,32 @@ impl StepRecorder {
                     pending: None,
                     previous_chains: Vec::new(),
                     last_lines: Vec::new(),
+                    last_state: None,
                 };
                 worker.run(&receiver)
             })
             .map_err(|source| OutputError::Io { path: path.to_path_buf(), source })?;
-        Ok(StepRecorder { sender: Some(sender), worker: Some(worker) })
+        Ok(StepRecorder {
+            sender: Some(sender),
+            batch: Vec::with_capacity(BATCH),
+            worker: Some(worker),
+            steps: 0,
+            snapshot_every,
+        })
     }
 
     fn send(&mut self, message: Message) -> Result<(), OutputError> {
-        if self.sender.as_ref().is_some_and(|s| s.send(message).is_ok()) {
+        self.batch.push(message);
+        if self.batch.len() >= BATCH {
+            self.flush()
+        } else {
+            Ok(())
+        }
+    }
+
+    fn flush(&mut self) -> Result<(), OutputError> {
+        let batch = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH));
+        if self.sender.as_ref().is_some_and(|s| s.send(batch).is_ok()) {
             Ok(())
         } else {
             // The worker stopped on an error: report it.
@@ -199,6 +249,7 @@ impl StepRecorder {
         report: &UpdateReport,
         known: FrameTruth,
     ) -> Result<(), OutputError> {
+        let snapshot = self.steps % self.snapshot_every == 0;
         let raw = RawStep {
             t,
             pose: slam.pose(),
@@ -209,15 +260,21 @@ impl StepRecorder {
             extraction: extraction.clone(),
             report: report.clone(),
             known,
+            state: snapshot.then(|| slam.state_covariance()),
+            particles: slam.particle_cloud(),
         };
+        self.steps += 1;
         self.send(Message::Step(Box::new(raw)))
     }
 
-    /// Writes the last step, with a snapshot, and closes the file.
+    /// Writes the last step, with a snapshot of `slam` (the filter after the last update),
+    /// and closes the file.
     ///
     /// # Errors
     /// Writing or closing failed.
-    pub fn finish(mut self) -> Result<(), OutputError> {
+    pub fn finish(mut self, slam: &Slam) -> Result<(), OutputError> {
+        self.send(Message::Final(Box::new(slam.state_covariance())))?;
+        self.flush()?;
         self.join()
     }
 }
@@ -230,12 +287,13 @@ struct Worker {
     pending: Option<StepRecord>,
     previous_chains: Vec<StepChain>,
     last_lines: Vec<MapLine>,
+    last_state: Option<DMatrix<f64>>,
 }
 
 impl Worker {
-    fn run(mut self, receiver: &Receiver<Message>) -> Result<(), OutputError> {
+    fn run(mut self, receiver: &Receiver<Vec<Message>>) -> Result<(), OutputError> {
         let mut step = 0;
-        for message in receiver {
+        for message in receiver.iter().flatten() {
             match message {
                 Message::Explorer(mode, goal) => {
                     if let Some(record) = &mut self.pending {
@@ -250,11 +308,13 @@ impl Worker {
                     self.last_lines = raw.after;
                     step += 1;
                 }
+                Message::Final(state) => self.last_state = Some(*state),
             }
         }
         if let Some(mut record) = self.pending.take() {
             if record.snapshot.is_none() {
-                record.snapshot = Some(snapshot(&self.last_lines, &self.previous_chains));
+                let state = self.last_state.as_ref();
+                record.snapshot = Some(snapshot(&self.last_lines, &self.previous_chains, state));
             }
             self.writer.write_step(&record)?;
         }
@@ -263,7 +323,7 @@ impl Worker {
     }
 
     fn record(&mut self, step: usize, raw: &RawStep) -> StepRecord {
-        let RawStep { t, pose, cov, before, after, links, extraction, report, known } = raw;
+        let RawStep { t, pose, cov, before, after, links, extraction, report, known, state, particles } = raw;
         let (pose, cov, known) = (*pose, *cov, *known);
         // Map changes: the two maps by id (both sorted by id).
         let mut changes = Vec::new();
@@ -334,7 +394,7 @@ impl Worker {
             .collect();
         let chains = step_chains(&build_chains(after, links, &self.chain));
         let changed = step == 0 || chains != self.previous_chains;
-        let snapshot = (step % self.snapshot_every == 0).then(|| snapshot(after, &chains));
+        let snapshot = (step % self.snapshot_every == 0).then(|| snapshot(after, &chains, state.as_ref()));
         let record = StepRecord {
             step,
             t: round4(*t),
@@ -361,7 +421,7 @@ impl Worker {
             chains: changed.then(|| chains.clone()),
             explorer: None,
             movers: None,
-            particles: None,
+            particles: (!particles.is_empty()).then(|| decimate_particles(particles)),
             snapshot,
         };
         self.previous_chains = chains;
@@ -369,8 +429,10 @@ impl Worker {
     }
 }
 
-/// A full map snapshot.
-fn snapshot(lines: &[MapLine], chains: &[StepChain]) -> Snapshot {
+/// A full map snapshot, with the correlation matrix of `state` (the joint covariance of the
+/// pose and `lines`) where given.
+fn snapshot(lines: &[MapLine], chains: &[StepChain], state: Option<&DMatrix<f64>>) -> Snapshot {
+    let ids: Vec<u32> = lines.iter().map(|l| l.id.0).collect();
     Snapshot {
         lines: lines
             .iter()
@@ -384,7 +446,8 @@ fn snapshot(lines: &[MapLine], chains: &[StepChain]) -> Snapshot {
             })
             .collect(),
         chains: chains.to_vec(),
-        corr: None,
+        // The filter's state and its lines come from the same update, so the sizes agree.
+        corr: state.and_then(|p| Correlation::from_covariance(p, &ids).ok()),
     }
 }
 
@@ -393,5 +456,30 @@ fn removed(line: &MapLine, report: &UpdateReport) -> StepChange {
     match report.merged.iter().find(|(_, gone)| *gone == line.id) {
         Some((kept, _)) => change(ChangeOp::Merged, line, Some(kept.0)),
         None => change(ChangeOp::Dropped, line, None),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn particles_are_decimated_to_at_most_100_with_renormalised_weights() {
+        let cloud: Vec<(Pose2, f64)> = (0..250)
+            .map(|i| (Pose2::new(0.001_23 * i as f64, -0.5, 0.000_4 * i as f64), if i % 2 == 0 { 3.0 } else { 1.0 }))
+            .collect();
+        let kept = decimate_particles(&cloud);
+        // k = ⌈250 / 100⌉ = 3: particles 0, 3, …, 249.
+        assert_eq!(kept.len(), 84);
+        assert_eq!(kept[1][0], 0.004, "x of particle 3 in mm (0.00369 m)");
+        assert_eq!(kept[1][2], 0.001, "φ of particle 3 in mrad (0.0012 rad)");
+        let sum: f64 = kept.iter().map(|p| p[3]).sum();
+        assert!((sum - 1.0).abs() < 1e-3, "kept weights sum to {sum}");
+        assert!(kept[0][3] > kept[1][3], "particle 0 (weight 3) outweighs particle 3 (weight 1)");
+        let small = decimate_particles(&cloud[..40]);
+        assert_eq!(small.len(), 40, "a cloud of at most 100 is kept whole");
+        let zero: Vec<(Pose2, f64)> = cloud[..4].iter().map(|(p, _)| (*p, 0.0)).collect();
+        assert!(decimate_particles(&zero).iter().all(|p| p[3] == 0.25), "zero weights become equal");
+        assert!(decimate_particles(&[]).is_empty());
     }
 }

@@ -236,7 +236,7 @@ pub fn run_exploration(
         }
         let snapshot = MapSnapshot::from_slam(pipeline.slam());
         let twist = explorer.step(t, frame.bumper, &pipeline.extraction().points, &snapshot);
-        pipeline.note_explorer(explorer.mode_name(), None)?;
+        pipeline.note_explorer(explorer.mode_name(), explorer.goal())?;
         progress(t, explorer.mode_name());
         if let Some(reason) = explorer.ended() {
             break reason;

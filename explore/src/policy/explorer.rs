@@ -417,6 +417,21 @@ impl Explorer {
         }
     }
 
+    /// Where the explorer is heading, map frame: the end of the path planned to an open end
+    /// while it travels there (also while it backs off or waits on the way); `None` while it
+    /// finds or follows a wall and once it is done.
+    #[must_use]
+    pub fn goal(&self) -> Option<Point2<f64>> {
+        fn of(mode: &Mode) -> Option<Point2<f64>> {
+            match mode {
+                Mode::Travel { path, .. } => path.last().copied(),
+                Mode::Backoff { resume, .. } | Mode::Wait { resume, .. } => of(resume),
+                Mode::FindWall | Mode::Follow { .. } | Mode::Done(_) => None,
+            }
+        }
+        of(&self.mode)
+    }
+
     /// One control step: the time, the bumper, the scan points of this step (robot frame), and
     /// the SLAM estimate and map of this update. Returns the command for the next period.
     pub fn step(&mut self, time: f64, bumper: bool, points_in_robot: &[Point2<f64>], map: &MapSnapshot) -> Twist {

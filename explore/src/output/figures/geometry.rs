@@ -2,7 +2,7 @@
 //! covariance and the k-σ band of a line's (α, r) uncertainty along its segment. Both are
 //! computed in the map frame and only then mapped to the picture, so the picture's flipped y
 //! axis cannot turn an ellipse the wrong way. Entry points: [`Ellipse::from_covariance`],
-//! [`line_band`], [`line_offset_sigma`].
+//! [`line_band`], [`line_offset_sigma`], [`line_band_half_width`], [`band_exaggeration`].
 
 /// The k-σ ellipse of a 2×2 covariance: semi-axes and the direction of the major axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -88,6 +88,39 @@ pub fn line_band(alpha: f64, cov: [f64; 3], segment: [[f64; 2]; 2], k: f64, n: u
     out
 }
 
+/// The widest k-σ half-width, metres, of a line's band along its segment (at one of its ends:
+/// σ² is a convex quadratic along the line).
+#[must_use]
+pub fn line_band_half_width(alpha: f64, cov: [f64; 3], segment: [[f64; 2]; 2], k: f64) -> f64 {
+    k * line_offset_sigma(alpha, cov, segment[0]).max(line_offset_sigma(alpha, cov, segment[1]))
+}
+
+/// The factor by which a figure widens the bands of its lines so that they show: the smallest
+/// of 1, 2, 5, 10, 20, 50, … (at most 10⁶) that makes the median of `half_widths` (metres) at
+/// least `min_px` pixels at `px_per_m`. 1 without lines, when every half-width is 0, or for a
+/// scale that is not positive. A map line's 3σ is often a few millimetres: without it the
+/// bands of a whole-room figure are below a pixel.
+#[must_use]
+pub fn band_exaggeration(half_widths: &[f64], px_per_m: f64, min_px: f64) -> f64 {
+    let mut w: Vec<f64> = half_widths.iter().copied().filter(|v| v.is_finite() && *v > 0.0).collect();
+    if w.is_empty() || !(px_per_m > 0.0) {
+        return 1.0;
+    }
+    w.sort_by(f64::total_cmp);
+    let median_px = w[w.len() / 2] * px_per_m;
+    let mut decade = 1.0;
+    while decade <= 1e6 {
+        for f in [1.0, 2.0, 5.0] {
+            let factor = f * decade;
+            if median_px * factor >= min_px || factor >= 1e6 {
+                return factor;
+            }
+        }
+        decade *= 10.0;
+    }
+    1e6
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -126,6 +159,22 @@ mod tests {
             let m = (c * dx * dx - 2.0 * b * dx * dy + a * dy * dy) / det;
             assert!((m - 9.0).abs() < 1e-9, "Mahalanobis² {m}, expected 9");
         }
+    }
+
+    #[test]
+    fn bands_are_widened_until_the_median_shows() {
+        // Half-widths 1, 3, 20 mm at 100 px/m: the median is 0.3 px; ×10 gives 3 px.
+        assert_eq!(band_exaggeration(&[0.001, 0.003, 0.02], 100.0, 3.0), 10.0);
+        assert_eq!(band_exaggeration(&[0.001, 0.003, 0.02], 100.0, 6.0), 20.0);
+        assert_eq!(band_exaggeration(&[0.05], 100.0, 3.0), 1.0, "already visible");
+        assert_eq!(band_exaggeration(&[], 100.0, 3.0), 1.0);
+        assert_eq!(band_exaggeration(&[0.0, f64::NAN], 100.0, 3.0), 1.0);
+        assert_eq!(band_exaggeration(&[1e-12], 100.0, 3.0), 1e6, "capped");
+        // σ_r = 1 mm only: 3 mm at both ends; with σ_α the far end is wider.
+        let seg = [[1.0, 0.0], [1.0, 2.0]];
+        assert!((line_band_half_width(0.0, [0.0, 0.0, 1e-6], seg, 3.0) - 0.003).abs() < 1e-12);
+        let w = line_band_half_width(0.0, [1e-6, 0.0, 0.0], seg, 3.0);
+        assert!((w - 0.006).abs() < 1e-12, "3 · 2 m · 1 mrad = {w}");
     }
 
     #[test]

@@ -15,7 +15,11 @@ pub mod svg;
 
 use crate::output::steps::{ChangeOp, StepChain};
 use analysis::{events, Event, EventKind, GhostJudge};
-use geometry::{line_band, Ellipse};
+use geometry::{band_exaggeration, line_band, line_band_half_width, Ellipse};
+
+/// A band's median half-width on a figure, pixels, at the least (see [`band_exaggeration`]): wider
+/// than half the 9 px stroke of a matched wall, which would hide it.
+const BAND_MIN_PX: f64 = 8.0;
 use record::{cov_xy, matched_lines, point_matched, LineState, RunSteps};
 use std::collections::BTreeMap;
 use svg::{colour, escape, Canvas, Panel};
@@ -110,6 +114,7 @@ struct Layers {
     labels: bool,
     matched_walls: bool,
     ghosts: bool,
+    particles: bool,
 }
 
 impl<'a> Scene<'a> {
@@ -117,6 +122,13 @@ impl<'a> Scene<'a> {
         let lines = record.lines_at(index);
         let ghosts = judge.map(|j| j.judge_all(&lines)).unwrap_or_default();
         Scene { record, index, lines, ghosts, chains: record.chains_at(index) }
+    }
+
+    /// How much wider than 3σ the bands are drawn on `panel` (see [`band_exaggeration`]).
+    fn band_factor(&self, panel: &Panel) -> f64 {
+        let widths: Vec<f64> =
+            self.lines.values().map(|l| line_band_half_width(l.alpha, l.cov, l.segment, 3.0)).collect();
+        band_exaggeration(&widths, panel.scale, BAND_MIN_PX)
     }
 
     fn points(&self) -> Vec<([f64; 2], PointClass)> {
@@ -192,9 +204,14 @@ impl<'a> Scene<'a> {
             ));
         }
         if layers.bands {
-            c.open(None, "bands", &format!("fill=\"{}\" fill-opacity=\"0.45\" stroke=\"none\"", colour::PURPLE));
+            let factor = self.band_factor(panel);
+            c.open(
+                None,
+                "bands",
+                &format!("fill=\"{}\" fill-opacity=\"0.45\" stroke=\"none\" data-widened=\"{factor}\"", colour::PURPLE),
+            );
             for (id, l) in &self.lines {
-                let band = line_band(l.alpha, l.cov, l.segment, 3.0, 16);
+                let band = line_band(l.alpha, l.cov, l.segment, 3.0 * factor, 16);
                 c.raw(&format!("<polygon data-line=\"{id}\" points=\"{}\"/>\n", panel.points(&band)));
             }
             c.close();
@@ -279,6 +296,18 @@ impl<'a> Scene<'a> {
                 }
                 c.close();
             }
+        }
+        if let (true, Some(cloud)) = (layers.particles, &step.particles) {
+            // Dots with an area in proportion to the weight (equal weights: 2.5 px radius).
+            c.open(None, "particles", "fill=\"#5A5A5A\" fill-opacity=\"0.75\"");
+            let m = cloud.len() as f64;
+            for p in cloud {
+                let radius = (2.5 * (p[3].max(0.0) * m).sqrt()).min(8.0);
+                if radius > 0.0 {
+                    c.raw(&panel.dot([p[0], p[1]], (radius * 10.0).round() / 10.0, ""));
+                }
+            }
+            c.close();
         }
         if layers.labels {
             c.open(None, "line-labels", "font-size=\"15\" font-weight=\"bold\" text-anchor=\"middle\"");
@@ -415,6 +444,7 @@ fn legend(c: &mut Canvas, y: f64, entries: &[(&str, &str)]) {
             "matched" => format!("<circle cx=\"{}\" cy=\"{y}\" r=\"4\" fill=\"{}\"/>", x + 13.0, colour::GREEN),
             "unmatched" => format!("<circle cx=\"{}\" cy=\"{y}\" r=\"4\" fill=\"{}\"/>", x + 13.0, colour::ORANGE),
             "loose" => format!("<circle cx=\"{}\" cy=\"{y}\" r=\"4\" fill=\"#7F7F7F\"/>", x + 13.0),
+            "particle" => format!("<circle cx=\"{}\" cy=\"{y}\" r=\"3\" fill=\"#5A5A5A\" fill-opacity=\"0.75\"/>", x + 13.0),
             _ => format!("<rect x=\"{x}\" y=\"{}\" width=\"26\" height=\"12\" fill=\"white\" stroke=\"black\"/>", y - 6.0),
         };
         c.raw(&swatch);
@@ -606,6 +636,7 @@ fn fig6(record: &RunSteps, judge: Option<&mut GhostJudge>) -> String {
     let layers =
         Layers { truth, chains: true, path: true, robot: true, ellipse: true, ghosts: truth, ..Layers::default() };
     scene.draw(&mut c, &panel, layers, "clip6-main");
+    let mut band_label = String::new();
     if let Some((id, l, wrong)) = worst {
         let mut b = Bounds::default();
         b.add(l.segment[0]);
@@ -631,6 +662,7 @@ fn fig6(record: &RunSteps, judge: Option<&mut GhostJudge>) -> String {
         let layers = Layers { truth: true, chains: true, ghosts: true, labels: true, bands: true, ..Layers::default() };
         scene.draw(&mut c, &inset, layers, "clip6-inset");
         c.close();
+        band_label = band_legend(scene.band_factor(&inset));
     }
     let mut entries = vec![
         ("map", "map segment"),
@@ -643,10 +675,19 @@ fn fig6(record: &RunSteps, judge: Option<&mut GhostJudge>) -> String {
         entries.extend([("truth", "true walls"), ("true-path", "true path"), ("ghost", "ghost segment")]);
     }
     if worst.is_some() {
-        entries.push(("band", "3σ (α, r) band"));
+        entries.push(("band", band_label.as_str()));
     }
     legend(&mut c, height - 56.0, &entries);
     c.finish()
+}
+
+/// The legend label of the bands, with the factor they are widened by.
+fn band_legend(factor: f64) -> String {
+    if factor > 1.0 {
+        format!("3σ (α, r) band, drawn {factor}× wider")
+    } else {
+        "3σ (α, r) band".to_string()
+    }
 }
 
 fn seg_len(s: [[f64; 2]; 2]) -> f64 {
@@ -704,9 +745,11 @@ fn fig7(record: &RunSteps, index: usize, judge: Option<&mut GhostJudge>) -> Stri
         labels: true,
         matched_walls: true,
         ghosts: truth,
+        particles: true,
         ..Layers::default()
     };
     scene.draw(&mut c, &panel, layers, "clip7");
+    let band_label = band_legend(scene.band_factor(&panel));
     let mut y = top + h + 26.0;
     let list: Vec<String> = s
         .associations
@@ -726,7 +769,7 @@ fn fig7(record: &RunSteps, index: usize, judge: Option<&mut GhostJudge>) -> Stri
     let mut entries = vec![
         ("map", "map wall (id)"),
         ("matched-wall", "matched wall"),
-        ("band", "3σ (α, r) band"),
+        ("band", band_label.as_str()),
         ("ellipse", "3σ pose ellipse"),
         ("matched", "matched point"),
         ("unmatched", "unmatched point"),
@@ -734,6 +777,9 @@ fn fig7(record: &RunSteps, index: usize, judge: Option<&mut GhostJudge>) -> Stri
     ];
     if truth {
         entries.extend([("truth", "true walls"), ("ghost", "ghost segment")]);
+    }
+    if s.particles.as_ref().is_some_and(|p| !p.is_empty()) {
+        entries.push(("particle", "particle (area ∝ weight)"));
     }
     legend(&mut c, y + 10.0, &entries);
     c.finish()

@@ -23,6 +23,7 @@
     ["obs", "observations", false, "orange"],
     ["movers", "movers", true, "purple"],
     ["particles", "particles", true, "loose"],
+    ["goal", "explorer goal", true, "black"],
   ];
   const EVENT_COLOUR = {
     created: "#BBBBBB", merged: C.sky, dropped: C.purple, chain_closed: C.green, ghost_born: C.vermilion,
@@ -100,25 +101,32 @@
     const s = latest(R.chainStates, i);
     return s ? s.chains : [];
   }
+  // Diverging, colour-blind safe: blue (−100%) – white (0) – vermilion (+100%), Okabe–Ito ends.
+  function corrColour(p) {
+    const x = Math.max(-100, Math.min(100, p)) / 100;
+    const to = x >= 0 ? [213, 94, 0] : [0, 114, 178];
+    const f = Math.abs(x);
+    return [255 + (to[0] - 255) * f, 255 + (to[1] - 255) * f, 255 + (to[2] - 255) * f];
+  }
   function corrAt(R, i) {
     let best = null;
     for (const s of R.snaps) if (s.i <= i && s.corr) best = s; else if (s.i > i) break;
     if (!best) return null;
     if (!R.corrCache.has(best.i)) {
-      const v = new Int8Array(b64bytes(best.corr.values).buffer);
+      // The record keeps the lower triangle row by row: (i, j), j <= i, at i(i+1)/2 + j.
+      const low = new Int8Array(b64bytes(best.corr.lower).buffer);
       const n = best.corr.ids.length;
+      const v = new Int8Array(n * n);
+      for (let a = 0, k = 0; a < n; a++) for (let b = 0; b <= a; b++, k++) { v[a * n + b] = low[k]; v[b * n + a] = low[k]; }
       const off = document.createElement("canvas");
       off.width = n; off.height = n;
       const octx = off.getContext("2d");
       const img = octx.createImageData(n, n);
       for (let k = 0; k < n * n; k++) {
-        const x = Math.max(-100, Math.min(100, v[k])) / 100;
-        // white → vermilion for positive, white → blue for negative.
-        const to = x >= 0 ? [213, 94, 0] : [0, 114, 178];
-        const f = Math.abs(x);
-        img.data[4 * k] = 255 + (to[0] - 255) * f;
-        img.data[4 * k + 1] = 255 + (to[1] - 255) * f;
-        img.data[4 * k + 2] = 255 + (to[2] - 255) * f;
+        const col = corrColour(v[k]);
+        img.data[4 * k] = col[0];
+        img.data[4 * k + 1] = col[1];
+        img.data[4 * k + 2] = col[2];
         img.data[4 * k + 3] = 255;
       }
       octx.putImageData(img, 0, 0);
@@ -189,8 +197,9 @@
   const legendItems = [
     [C.blue, "map segment / estimated path"], [C.green, "matched point"], [C.orange, "unmatched point"],
     [C.loose, "point on no segment"], [C.sky, "chain"], [C.yellow, "open end"], [C.purple, "(α, r) band / odometry"],
-    [C.black, "robot, 3σ ellipse, true path (dashed)"],
+    [C.black, "robot, 3σ ellipse, true path (dashed), explorer goal (×)"],
   ];
+  if (runs.some((r) => r.particles.length)) legendItems.push(["rgba(90,90,90,0.75)", "particle (area ∝ weight)"]);
   if (anyTruth) legendItems.push([C.truth, "true walls"], [C.vermilion, "ghost segment"]);
   for (const [col, label] of legendItems) {
     const it = el("span", { class: "item" }, legend);
@@ -283,6 +292,8 @@
     const cb = el("div", { class: "corrbox" }, lower);
     P.corrTitle = el("h3", { text: "correlation of the state" }, cb);
     P.corr = el("canvas", { class: "corr", width: 600, height: 600 }, cb);
+    P.corrLegend = el("canvas", { class: "corrlegend", width: 600, height: 64 }, cb);
+    drawCorrLegend(P.corrLegend);
     P.corrNote = el("div", { style: "font-size:14px;max-width:300px" }, cb);
     const as = el("div", { class: "assoc" }, lower);
     el("h3", { text: "association at this step" }, as);
@@ -489,9 +500,13 @@
     if (layers.odom) path(R.odom, C.purple, [2, 3], 1.5);
     if (layers.truepath && R.truth) path(R.truth, C.black, [6, 4], 1.5);
     if (layers.path) path(R.pose, C.blue, [], 2);
+    P.bandFactor = 1;
     if (layers.bands) {
+      // A map line's 3σ is often millimetres: widen every band by the factor (1, 2, 5, 10, …)
+      // that makes the median one at least 6 px wide on each side; the map says by how much.
+      P.bandFactor = bandFactor(lines, s / dpr);
       g.fillStyle = "rgba(204,121,167,0.5)";
-      for (const l of lines.values()) band(g, l);
+      for (const l of lines.values()) band(g, l, P.bandFactor);
     }
     if (P.hover !== null && lines.has(P.hover)) {
       const l = lines.get(P.hover);
@@ -550,8 +565,23 @@
       for (const m of R.moverAt.get(i)) { g.beginPath(); g.arc(m[0], m[1], m[2], 0, 2 * Math.PI); g.fill(); }
     }
     if (layers.particles && R.particleAt.has(i)) {
-      g.fillStyle = C.loose;
-      for (const p of R.particleAt.get(i)) g.fillRect(p[0] - px(1.5), p[1] - px(1.5), px(3), px(3));
+      // Dots with an area in proportion to the weight (equal weights: 3 px across).
+      const cloud = R.particleAt.get(i), m = cloud.length;
+      g.fillStyle = "rgba(90,90,90,0.75)";
+      for (const p of cloud) {
+        const d = px(Math.min(9, 3 * Math.sqrt(Math.max(0, p[3]) * m)));
+        if (d <= 0) continue;
+        g.beginPath(); g.arc(p[0], p[1], d / 2, 0, 2 * Math.PI); g.fill();
+      }
+    }
+    const goal = R.goal ? R.goal[i] : null;
+    if (layers.goal && goal) {
+      // The explorer's goal: a dashed line from the robot and a cross in a ring.
+      g.strokeStyle = C.black; g.lineWidth = px(1.5); g.setLineDash([px(4), px(4)]);
+      line(x, y, goal[0], goal[1]); g.setLineDash([]);
+      g.lineWidth = px(3); const k = px(8);
+      line(goal[0] - k, goal[1] - k, goal[0] + k, goal[1] + k); line(goal[0] - k, goal[1] + k, goal[0] + k, goal[1] - k);
+      g.beginPath(); g.arc(goal[0], goal[1], px(11), 0, 2 * Math.PI); g.stroke();
     }
     if (layers.ellipse) {
       const [A, Bm, ang] = [R.ell[3 * i], R.ell[3 * i + 1], R.ell[3 * i + 2]];
@@ -588,15 +618,35 @@
     g.fillStyle = C.black; g.fillRect(12 * dpr, h - 18 * dpr, len * s, 5 * dpr);
     g.font = (14 * dpr) + "px DejaVu Sans, Arial, sans-serif"; g.textAlign = "left";
     g.fillText(len < 1 ? (len * 100).toFixed(0) + " cm" : len + " m", 12 * dpr, h - 24 * dpr);
+    if (layers.bands && P.bandFactor > 1) {
+      g.fillStyle = C.purple; g.font = "bold " + (14 * dpr) + "px DejaVu Sans, Arial, sans-serif";
+      g.fillText("(α, r) 3σ bands drawn " + P.bandFactor + "× wider", 12 * dpr + len * s + 16 * dpr, h - 13 * dpr);
+    }
   }
-  // The 3σ band of a line: σ² = σrr − 2sσαr + s²σαα at coordinate s along (−sin α, cos α).
-  function band(g, l) {
-    const [al, , a, b, c, x1, y1, x2, y2] = l;
+  // σ of a line's position along its normal at (px, py): σ² = σrr − 2sσαr + s²σαα at the
+  // coordinate s along (−sin α, cos α).
+  function lineSigma(l, px, py) {
+    const [al, , a, b, c] = l;
+    const s = -Math.sin(al) * px + Math.cos(al) * py;
+    return Math.sqrt(Math.max(0, c - 2 * s * b + s * s * a));
+  }
+  function bandFactor(lines, pxPerM) {
+    const w = [];
+    for (const l of lines.values()) {
+      const h = 3 * Math.max(lineSigma(l, l[5], l[6]), lineSigma(l, l[7], l[8]));
+      if (h > 0 && isFinite(h)) w.push(h);
+    }
+    if (!w.length || !(pxPerM > 0)) return 1;
+    w.sort((a, b) => a - b);
+    const med = w[w.length >> 1] * pxPerM;
+    for (let d = 1; d <= 1e6; d *= 10) for (const f of [1, 2, 5]) if (med * f * d >= 6 || f * d >= 1e6) return f * d;
+    return 1e6;
+  }
+  // The 3σ band of a line, widened by `factor`.
+  function band(g, l, factor) {
+    const [al, , , , , x1, y1, x2, y2] = l;
     const nx = Math.cos(al), ny = Math.sin(al), N = 8;
-    const off = (px, py) => {
-      const s = -Math.sin(al) * px + Math.cos(al) * py;
-      return 3 * Math.sqrt(Math.max(0, c - 2 * s * b + s * s * a));
-    };
+    const off = (px, py) => 3 * factor * lineSigma(l, px, py);
     g.beginPath();
     for (let k = 0; k <= N; k++) {
       const px = x1 + (x2 - x1) * k / N, py = y1 + (y2 - y1) * k / N, d = off(px, py);
@@ -609,6 +659,23 @@
     g.closePath(); g.fill();
   }
 
+  // The heat map's legend: the palette from −100% to +100% with ticks.
+  function drawCorrLegend(cv) {
+    // Drawn at twice its CSS size, as the heat map.
+    const g = cv.getContext("2d"), W = cv.width, L = 36, R = W - 36;
+    g.fillStyle = "#fff"; g.fillRect(0, 0, W, cv.height);
+    for (let x = L; x < R; x++) {
+      const c = corrColour(-100 + 200 * (x - L) / (R - L - 1));
+      g.fillStyle = "rgb(" + c.map(Math.round).join(",") + ")"; g.fillRect(x, 2, 1, 24);
+    }
+    g.strokeStyle = "#444"; g.lineWidth = 2; g.strokeRect(L - 1, 1, R - L + 2, 26);
+    g.fillStyle = "#222"; g.font = "26px DejaVu Sans, Arial, sans-serif"; g.textAlign = "center";
+    for (const p of [-100, -50, 0, 50, 100]) {
+      const x = L + (R - L - 1) * (p + 100) / 200;
+      g.fillRect(x - 1, 27, 2, 8);
+      g.fillText((p > 0 ? "+" : p < 0 ? "−" : "") + Math.abs(p) + "%", x, 60);
+    }
+  }
   function drawCorr(P, i) {
     const c = corrAt(P.R, i);
     P.corrData = c;
@@ -644,7 +711,7 @@
       return all ? (100 * z / all).toFixed(0) : "–";
     })();
     P.corrNote.textContent = "snapshot of step " + c.step + ": " + ((c.n - 3) / 2) + " lines; " + zeroBlocks +
-      "% of the off-block entries are zero. Blue −100%, white 0, vermilion +100%. Rows: x, y, φ, then (α, r) per line.";
+      "% of the off-block entries are zero (blank). Rows and columns: x, y, φ, then (α, r) per line in id order; hover a wall to mark its rows.";
   }
   function drawAssoc(P, i) {
     const R = P.R, rows = R.assoc[i];
@@ -758,6 +825,12 @@
     layers,
     setLayer(k, on) { setLayer(k, on); dirty = false; draw(); },
     runs: runs.map((R) => ({ title: R.title, filter: R.filter, steps: R.n, events: R.events.length })),
+    // As hovering wall `id` (or null) in panel k does: its rows and columns marked in the heat map.
+    hover(k, id) { panels[k].hover = id; dirty = false; draw(); },
+    // How much wider than 3σ panel k draws the (α, r) bands now.
+    bandFactor(k) { return panels[k].bandFactor; },
+    // The rows of the heat map panel k shows now (0 without one).
+    corrRows(k) { return panels[k].corrData ? panels[k].corrData.n : 0; },
     get frames() { return frames; },
     ready: false,
   };
