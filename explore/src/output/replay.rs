@@ -515,7 +515,7 @@ mod tests {
 
     /// The lines the page draws at step `i`, rebuilt from its data as `linesAt` in replay.js.
     fn page_lines(data: &Value, i: usize) -> BTreeMap<u64, Vec<f64>> {
-        let snap = data["snaps"].as_array().unwrap().iter().filter(|s| s["i"].as_u64().unwrap() as usize <= i).last();
+        let snap = data["snaps"].as_array().unwrap().iter().rfind(|s| s["i"].as_u64().unwrap() as usize <= i);
         let mut lines = BTreeMap::new();
         let mut from = 0;
         if let Some(s) = snap {

@@ -103,7 +103,7 @@ pub fn line_band_half_width(alpha: f64, cov: [f64; 3], segment: [[f64; 2]; 2], k
 #[must_use]
 pub fn band_exaggeration(half_widths: &[f64], px_per_m: f64, min_px: f64) -> f64 {
     let mut w: Vec<f64> = half_widths.iter().copied().filter(|v| v.is_finite() && *v > 0.0).collect();
-    if w.is_empty() || !(px_per_m > 0.0) {
+    if w.is_empty() || px_per_m.is_nan() || px_per_m <= 0.0 {
         return 1.0;
     }
     w.sort_by(f64::total_cmp);
