@@ -51,6 +51,13 @@ fn assert_replay_gives_the_map(run: &RunRecord, steps: &std::path::Path) {
     }
     let last = records.last().unwrap().snapshot.as_ref().unwrap();
     assert_eq!(last.lines.len(), map.lines.len());
+    // The record's last chains (and its last snapshot's) are map.json's: the same lines in the
+    // same order, closed alike (for explore runs, the explorer's thin-wall-aware chains).
+    let key = |id: u32, lines: &[u32], closed: bool| (id, lines.to_vec(), closed);
+    let in_map: Vec<_> = map.chains.iter().map(|c| key(c.id, &c.lines, c.closed)).collect();
+    let recorded = records.iter().rev().find_map(|s| s.chains.as_ref()).expect("step 0 has chains");
+    assert_eq!(recorded.iter().map(|c| key(c.id, &c.lines, c.closed)).collect::<Vec<_>>(), in_map, "last chains");
+    assert_eq!(last.chains.iter().map(|c| key(c.id, &c.lines, c.closed)).collect::<Vec<_>>(), in_map, "snapshot");
     for s in &records {
         if let Some(snapshot) = &s.snapshot {
             check_correlation(s, snapshot);

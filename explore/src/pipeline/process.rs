@@ -202,6 +202,23 @@ impl Pipeline {
         }
     }
 
+    /// Whether the per-step record is being written.
+    #[must_use]
+    pub fn records_steps(&self) -> bool {
+        self.steps.is_some()
+    }
+
+    /// Replaces the last step's chains in the per-step record with `chains` (the explorer's).
+    ///
+    /// # Errors
+    /// Writing the per-step record failed.
+    pub fn note_chains(&mut self, chains: &[smartrob_slam::chain::Chain]) -> Result<(), OutputError> {
+        match &mut self.steps {
+            Some(steps) => steps.note_chains(chains),
+            None => Ok(()),
+        }
+    }
+
     /// Processes one frame: preprocesses its odometry, predicts, and when an update is due
     /// extracts, conditions and updates. Records the frame's estimate. Returns whether the filter
     /// was updated.

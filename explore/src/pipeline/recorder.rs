@@ -44,6 +44,9 @@ enum Message {
     Step(Box<RawStep>),
     /// The explorer's state after the last update.
     Explorer(String, Option<Point2<f64>>),
+    /// The explorer's chains after the last update (they know which sides of thin walls the
+    /// scans have seen), in place of the chains built from the map lines alone.
+    Chains(Vec<StepChain>),
     /// The joint state covariance at the end of the run, for the last step's snapshot.
     Final(Box<DMatrix<f64>>),
 }
@@ -186,6 +189,7 @@ impl StepRecorder {
                     snapshot_every,
                     pending: None,
                     previous_chains: Vec::new(),
+                    chains_before_pending: Vec::new(),
                     last_lines: Vec::new(),
                     last_state: None,
                 };
@@ -234,6 +238,14 @@ impl StepRecorder {
     /// The worker stopped on an I/O error.
     pub fn note_explorer(&mut self, mode: &str, goal: Option<Point2<f64>>) -> Result<(), OutputError> {
         self.send(Message::Explorer(mode.to_string(), goal))
+    }
+
+    /// Replaces the last step's chains with the explorer's (the chains of `map.json`).
+    ///
+    /// # Errors
+    /// The worker stopped on an I/O error.
+    pub fn note_chains(&mut self, chains: &[Chain]) -> Result<(), OutputError> {
+        self.send(Message::Chains(step_chains(chains)))
     }
 
     /// Records one update: `before` is the map before it, `slam` the filter after it.
@@ -286,6 +298,9 @@ struct Worker {
     snapshot_every: usize,
     pending: Option<StepRecord>,
     previous_chains: Vec<StepChain>,
+    /// The chains of the step before the pending one (what the pending step's chains are
+    /// compared with when the explorer replaces them).
+    chains_before_pending: Vec<StepChain>,
     last_lines: Vec<MapLine>,
     last_state: Option<DMatrix<f64>>,
 }
@@ -298,6 +313,16 @@ impl Worker {
                 Message::Explorer(mode, goal) => {
                     if let Some(record) = &mut self.pending {
                         record.explorer = Some(StepExplorer { mode: mode_key(&mode), goal: goal.map(point) });
+                    }
+                }
+                Message::Chains(chains) => {
+                    if let Some(record) = &mut self.pending {
+                        let changed = record.step == 0 || chains != self.chains_before_pending;
+                        record.chains = changed.then(|| chains.clone());
+                        if let Some(snapshot) = &mut record.snapshot {
+                            snapshot.chains.clone_from(&chains);
+                        }
+                        self.previous_chains = chains;
                     }
                 }
                 Message::Step(raw) => {
@@ -424,7 +449,7 @@ impl Worker {
             particles: (!particles.is_empty()).then(|| decimate_particles(particles)),
             snapshot,
         };
-        self.previous_chains = chains;
+        self.chains_before_pending = std::mem::replace(&mut self.previous_chains, chains);
         record
     }
 }

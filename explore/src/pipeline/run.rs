@@ -335,6 +335,10 @@ pub fn run_exploration(
         let snapshot = MapSnapshot::from_slam(pipeline.slam());
         let twist = explorer.step(t, frame.bumper, &pipeline.extraction().points, &snapshot);
         pipeline.note_explorer(explorer.mode_name(), explorer.goal())?;
+        if pipeline.records_steps() {
+            // The record's chains are the explorer's, like map.json's.
+            pipeline.note_chains(&explorer.chains(&snapshot))?;
+        }
         progress(t, explorer.mode_name());
         if let Some(reason) = explorer.ended() {
             break reason;
