@@ -8,8 +8,9 @@
 //! latency: off, 5.6 % inside and mean NEES 121. The scan latency against the odometry is the
 //! main cause; the rest (sweep, systematic odometry, slip, range bias) share the remainder.
 //!
-//! With the compensation (`-- 2 lab_simple two_rooms`): lms200 28.6 % inside, mean NEES 24.3;
-//! only range bias 23.8, only incidence 11.7, only sweep 7.5, only latency 4.2, ideal 3.7.
+//! With the compensation and the range-offset calibration (`-- 2 lab_simple two_rooms`): lms200
+//! 39.2 % inside, mean NEES 16.4; only range bias 15.4, only incidence 11.7, only sweep 7.5, only
+//! latency 4.2, ideal 3.7.
 //! Arguments: `[SEEDS] [WORLD…]` (seeds 1–SEEDS).
 
 use smartrob_explore::{run_exploration, RunConfig};
