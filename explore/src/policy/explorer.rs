@@ -834,15 +834,18 @@ impl ScanView {
                 let k = usize::from(p.y < 0.0);
                 abeam[k] = abeam[k].min(d);
             }
+            // Only a point nearer than the nearest so far can change it: its bearing is needed
+            // only then (one arctangent per candidate, not per point).
+            if nearest.is_some_and(|(nd, _)| d >= nd) {
+                continue;
+            }
             let bearing = p.y.atan2(p.x);
             // The followed side, ahead, and behind on that side; never the other side.
             let side_bearing = sign * bearing;
             if side_bearing < -config.side_ahead_angle && side_bearing > -pi + config.side_behind_angle {
                 continue;
             }
-            if nearest.is_none_or(|(nd, _)| d < nd) {
-                nearest = Some((d, bearing));
-            }
+            nearest = Some((d, bearing));
         }
         let width_across = (abeam[0].is_finite() && abeam[1].is_finite()).then(|| abeam[0] + abeam[1]);
         ScanView {
