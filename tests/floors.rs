@@ -43,3 +43,28 @@ fn full_ekf_explores_and_closes_every_bundled_world() {
     }
     assert!(failures.is_empty(), "runs below the floors:\n{}", failures.join("\n"));
 }
+
+#[test]
+fn narrow_door_closes_both_jambs_of_its_thick_wall() {
+    // Seeds 1 and 3 once ended `no_reachable_open_ends` with every wall mapped: each face of the
+    // 0.15 m wall meets its twin at the door (a jamb too short to extract) and at the outer wall,
+    // and only the nearer of the two pairs was joined, leaving the door's jamb ends open.
+    for seed in [1, 3] {
+        let run = explore("narrow_door", seed, FilterKind::Full);
+        let m = &verdict(&run).map;
+        assert_eq!(
+            run.ended,
+            EndReason::AllChainsClosed,
+            "narrow_door seed {seed}: ended {} (precision {:.3}, recall {:.3})\n{}",
+            run.ended,
+            m.precision,
+            m.recall,
+            wall_report(&run)
+        );
+        assert!(
+            m.precision >= 0.97 && m.recall >= 0.95 && m.ghost_segments == 0,
+            "narrow_door seed {seed}\n{}",
+            wall_report(&run)
+        );
+    }
+}

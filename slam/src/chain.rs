@@ -18,7 +18,8 @@
 //!   [`ChainConfig::corner_tolerance`] along the line): the two faces of a wall too thin for the
 //!   end face (a door jamb) to be extracted as a segment of its own. Both ends are joined. The gap
 //!   between them is narrower than the extractor's shortest segment and than any robot: there is
-//!   nothing to explore there.
+//!   nothing to explore there. A pair of faces may join at both ends (a piece of wall between
+//!   two doors, or a face from a door to the outer wall beside its twin).
 //!
 //! - **Thin-wall tip** (a zero-thickness wall: one line seen from both sides): an end with none
 //!   of the joins above is a *turn-around junction* of the contour — the contour comes along one
@@ -197,7 +198,7 @@ pub fn build_chains_with_sides(
                 Some(Junction::Tee { end, of_first: true }) => tees.push(((a, end), b)),
                 Some(Junction::Tee { end, of_first: false }) => tees.push(((b, end), a)),
                 None => {
-                    if let Some((ea, eb)) = thin_wall_end(la, lb, config) {
+                    for (ea, eb) in thin_wall_ends(la, lb, config).into_iter().flatten() {
                         joins.push(((a, ea), (b, eb)));
                     }
                 }
@@ -468,14 +469,16 @@ fn inside(l: &MapLine, point: Point2<f64>) -> bool {
 }
 
 /// The ends of `a` and `b` that are the two faces' ends of one thin wall (see the module
-/// documentation).
-fn thin_wall_end(a: &MapLine, b: &MapLine, config: &ChainConfig) -> Option<(usize, usize)> {
+/// documentation): for each end of `a`, the nearest end of `b` beside it, if any. A piece of
+/// wall between two doors has a jamb at each end, and a face running from a door to the outer
+/// wall meets its twin at both ends: every such pair is joined, not only the nearest one.
+fn thin_wall_ends(a: &MapLine, b: &MapLine, config: &ChainConfig) -> [Option<(usize, usize)>; 2] {
     let (da, db) = (a.line.direction(), b.line.direction());
     let cos = da.dot(&db);
     if cos.abs() < config.max_parallel_angle.cos() {
-        return None;
+        return [None, None];
     }
-    let mut best: Option<(f64, (usize, usize))> = None;
+    let mut best: [Option<(f64, (usize, usize))>; 2] = [None, None];
     for ea in 0..2 {
         for eb in 0..2 {
             let (pa, pb) = (a.segment[ea], b.segment[eb]);
@@ -488,12 +491,14 @@ fn thin_wall_end(a: &MapLine, b: &MapLine, config: &ChainConfig) -> Option<(usiz
             let along = offset.dot(&da).abs();
             let across = [a.line.signed_distance(pb).abs(), b.line.signed_distance(pa).abs()];
             let thick = across.iter().all(|&d| d >= config.min_wall_thickness && d <= config.max_wall_thickness);
-            if thick && along <= config.corner_tolerance && best.is_none_or(|(d, _)| offset.norm() < d) {
-                best = Some((offset.norm(), (ea, eb)));
+            if thick && along <= config.corner_tolerance && best[ea].is_none_or(|(d, _)| offset.norm() < d) {
+                best[ea] = Some((offset.norm(), (ea, eb)));
             }
         }
     }
-    best.map(|(_, ends)| ends)
+    // The two ends of `a` never pick the same end of `b`: from its two ends, `a` runs in
+    // opposite directions, and only one of them is the way `b` runs from a given end.
+    best.map(|pair| pair.map(|(_, ends)| ends))
 }
 
 /// The end of the segment within `tolerance` of `corner` along the line (on either side).
@@ -672,8 +677,12 @@ mod tests {
         let open =
             |lines: &[MapLine]| -> usize { build_chains(lines, &[], &config).iter().map(|c| c.open_ends.len()).sum() };
         // Faces 0.2 m apart, ends beside each other: the jamb ends are joined.
-        let jamb = [segment(0, (0.0, 0.0), (0.0, 2.0)), segment(1, (0.2, 0.03), (0.2, 2.0))];
+        let jamb = [segment(0, (0.0, 0.0), (0.0, 2.0)), segment(1, (0.2, 0.03), (0.2, 2.6))];
         assert_eq!(open(&jamb), 2);
+        // A piece of thick wall between two doors: a jamb at each end, both joined (a closed
+        // chain of two faces, once the corners elsewhere are known: here no end is left open).
+        let piece = [segment(0, (0.0, 0.0), (0.0, 2.0)), segment(1, (0.15, 0.02), (0.15, 1.98))];
+        assert_eq!(open(&piece), 0);
         // Ends 0.5 m apart along the wall: not one wall end.
         let staggered = [segment(0, (0.0, 0.0), (0.0, 2.0)), segment(1, (0.2, 0.5), (0.2, 2.6))];
         assert_eq!(open(&staggered), 4);
