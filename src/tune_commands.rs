@@ -5,8 +5,8 @@ use crate::FilterArg;
 use anyhow::{bail, Result};
 use smartrob_explore::pipeline::logrun::LogRunConfig;
 use smartrob_explore::pipeline::tune::{
-    benchmark_log, select_parameters, tune, LogPair, TuneEvent, TuneSettings, DEFAULT_TUNING_LOGS,
-    DEFAULT_VALIDATION_LOGS,
+    benchmark_log, select_parameters, tune, LogPair, TuneError, TuneEvent, TuneSettings, BENCHMARK_LOGS,
+    DEFAULT_TUNING_LOGS, DEFAULT_VALIDATION_LOGS,
 };
 use smartrob_slam::filter::{FilterKind, SlamConfig};
 use std::path::{Path, PathBuf};
@@ -47,11 +47,12 @@ pub struct TuneArgs {
 }
 
 fn logs(data: &Path, names: &[String]) -> Result<Vec<LogPair>> {
-    let mut out = Vec::new();
-    for name in names.iter().map(|n| n.trim()).filter(|n| !n.is_empty() && *n != "none") {
-        out.push(benchmark_log(data, name)?);
+    let names: Vec<&str> = names.iter().map(|n| n.trim()).filter(|n| !n.is_empty() && *n != "none").collect();
+    // A misspelt name is reported before a missing file, whatever the order on the line.
+    if let Some(unknown) = names.iter().find(|n| !BENCHMARK_LOGS.contains(n)) {
+        return Err(TuneError::UnknownLog { name: unknown.to_string() }.into());
     }
-    Ok(out)
+    names.into_iter().map(|name| Ok(benchmark_log(data, name)?)).collect()
 }
 
 /// `smartrob tune`: the search, its table on stdout, tune.json and tune.md.
