@@ -5,8 +5,8 @@ use crate::FilterArg;
 use anyhow::{bail, Result};
 use smartrob_explore::pipeline::logrun::LogRunConfig;
 use smartrob_explore::pipeline::tune::{
-    benchmark_log, select_parameters, tune, LogPair, TuneEvent, TuneSettings, DEFAULT_TUNING_LOGS,
-    DEFAULT_VALIDATION_LOGS,
+    benchmark_log, select_parameters, tune, LogPair, Objective, Smoothing, TuneEvent, TuneSettings,
+    DEFAULT_TUNING_LOGS, DEFAULT_VALIDATION_LOGS,
 };
 use smartrob_slam::filter::{FilterKind, SlamConfig};
 use std::path::{Path, PathBuf};
@@ -16,7 +16,7 @@ use std::process::ExitCode;
 #[derive(clap::Args, Debug)]
 pub struct TuneArgs {
     /// Tuning logs (comma-separated names of the benchmark: intel, aces, fr079): the objective is
-    /// their mean relation error, each relative to the starting configuration's.
+    /// computed from their relation errors, each relative to the starting configuration's.
     #[arg(long, value_delimiter = ',', default_values_t = DEFAULT_TUNING_LOGS.map(String::from))]
     logs: Vec<String>,
     /// Validation logs, run with the chosen configuration after the search and never in the
@@ -35,6 +35,23 @@ pub struct TuneArgs {
     /// Most rounds of coordinate descent (it stops earlier when a round changes nothing).
     #[arg(long, default_value_t = 2)]
     rounds: usize,
+    /// How the per-log relative errors are scored: worst (the largest: a change must help the
+    /// worse tuning log), mean (their mean, the first search's), all (a change must lower every
+    /// log's error by more than the minimum gain; the mean ranks those that do).
+    #[arg(long, value_enum, default_value_t = ObjectiveArg::Worst)]
+    objective: ObjectiveArg,
+    /// neighbours: a value of a parameter with three values or more is judged by the mean of its
+    /// and its grid neighbours' relative errors, so that a lucky isolated point is not chosen;
+    /// none: each value by its own runs.
+    #[arg(long, value_enum, default_value_t = SmoothArg::Neighbours)]
+    smooth: SmoothArg,
+    /// The starting configuration: hand (the hand-searched values the first search started from,
+    /// `LogRunConfig::hand_searched`) or default (`LogRunConfig::default`).
+    #[arg(long, value_enum, default_value_t = StartArg::Hand)]
+    start: StartArg,
+    /// A value replaces the current one only if it lowers the objective by more than this.
+    #[arg(long, default_value_t = 0.002)]
+    min_gain: f64,
     /// The filter tuned.
     #[arg(long, value_enum, default_value_t = FilterArg::Full)]
     filter: FilterArg,
@@ -44,6 +61,28 @@ pub struct TuneArgs {
     /// No line per trial.
     #[arg(long)]
     quiet: bool,
+}
+
+/// `--objective`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+enum ObjectiveArg {
+    Worst,
+    Mean,
+    All,
+}
+
+/// `--smooth`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+enum SmoothArg {
+    Neighbours,
+    None,
+}
+
+/// `--start`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+enum StartArg {
+    Hand,
+    Default,
 }
 
 fn logs(data: &Path, names: &[String]) -> Result<Vec<LogPair>> {
@@ -62,16 +101,33 @@ pub fn run(args: &TuneArgs) -> Result<ExitCode> {
     if args.max_scans == Some(0) {
         bail!("--max-scans must be at least 1");
     }
+    if !(args.min_gain.is_finite() && args.min_gain >= 0.0) {
+        bail!("--min-gain must be a finite number ≥ 0, not {}", args.min_gain);
+    }
     let parameters = select_parameters(&args.params)?;
     let tuning = logs(&args.data, &args.logs)?;
     if tuning.is_empty() {
         bail!("--logs names no tuning log");
     }
     let validation = logs(&args.data, &args.validation)?;
-    let defaults = LogRunConfig::default();
+    let (start, start_label) = match args.start {
+        StartArg::Hand => (LogRunConfig::hand_searched(), "hand-searched (LogRunConfig::hand_searched)"),
+        StartArg::Default => (LogRunConfig::default(), "default (LogRunConfig::default)"),
+    };
     let filter = FilterKind::from(args.filter);
     let mut settings = TuneSettings::new(tuning, validation);
-    settings.start = LogRunConfig { slam: SlamConfig { filter, ..defaults.slam }, ..defaults };
+    settings.start = LogRunConfig { slam: SlamConfig { filter, ..start.slam }, ..start };
+    settings.start_label = start_label.to_string();
+    settings.objective = match args.objective {
+        ObjectiveArg::Worst => Objective::Worst,
+        ObjectiveArg::Mean => Objective::Mean,
+        ObjectiveArg::All => Objective::All,
+    };
+    settings.smoothing = match args.smooth {
+        SmoothArg::Neighbours => Smoothing::Neighbours,
+        SmoothArg::None => Smoothing::None,
+    };
+    settings.min_gain = args.min_gain;
     settings.parameters = parameters;
     settings.rounds = args.rounds;
     settings.max_scans = args.max_scans;

@@ -26,4 +26,14 @@ fn tune_rejects_an_unknown_log_and_a_missing_file_with_exit_2() {
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("unknown parameter 'nope'") && err.contains("update_distance"), "{err}");
+
+    let out = tune_with(&["--objective", "best", "--quiet"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("'best'") && err.contains("worst") && err.contains("mean") && err.contains("all"), "{err}");
+
+    let out = tune_with(&["--min-gain=-1", "--quiet"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--min-gain must be a finite number ≥ 0"), "{err}");
 }

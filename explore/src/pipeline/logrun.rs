@@ -127,6 +127,34 @@ impl Default for LogRunConfig {
     }
 }
 
+impl LogRunConfig {
+    /// The hand-searched settings that `smartrob tune` started from before it chose
+    /// [`LogRunConfig::default`]: the default with an update every 0.05 rad (2.9°) turned, the
+    /// odometry's translational σ at 0.05 m/m, no odometry self-calibration (gain 0), new lines
+    /// only from segments of at least 0.6 m, and the merge test at 0.99; every other value as in
+    /// the default. Their hand search looked at all three benchmark logs, Freiburg 079 included,
+    /// so an error on fr079 with these settings is not a validation figure. The start of
+    /// `smartrob tune --start hand`.
+    #[must_use]
+    pub fn hand_searched() -> Self {
+        let default = LogRunConfig::default();
+        LogRunConfig {
+            log: LogOptions {
+                odometry_noise: OdometryNoiseModel { sigma_per_metre: 0.05, ..REAL_LOG_ODOMETRY_NOISE },
+                ..default.log
+            },
+            slam: SlamConfig {
+                new_lines: NewLineConfig { min_length: 0.6 },
+                merge: MergeConfig { probability: 0.99, ..default.slam.merge },
+                ..default.slam
+            },
+            update_angle: 0.05,
+            odometry_calibration_gain: 0.0,
+            ..default
+        }
+    }
+}
+
 /// The result of a log run: the pipeline's record ([`Source::Log`]).
 pub type LogRun = RunRecord;
 

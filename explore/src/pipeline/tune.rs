@@ -4,19 +4,42 @@
 //! [`benchmark_log`] (a log of `../shared/data` by name), [`tune`] (the search, a
 //! [`TuneOutcome`] with [`TuneOutcome::to_json`] and [`TuneOutcome::markdown`]).
 //!
-//! **Objective.** For a configuration c and tuning logs L₁…Lₙ, the mean over the logs of
-//! e_L(c) / e_L(c₀), where e_L is the mean translational relation error of Kümmerle et al. 2009
-//! ([`relation_errors`]) of the run over L and c₀ the starting configuration: 1 at the start,
-//! and each log weighs the same whatever its absolute error (ACES's 0.3 m would otherwise count
-//! twice Intel's 0.18 m).
+//! **Relative errors.** For a configuration c and tuning logs L₁…Lₙ, e_L(c) / e_L(c₀), where e_L
+//! is the mean translational relation error of Kümmerle et al. 2009 ([`relation_errors`]) of
+//! the run over L and c₀ the starting configuration: 1 at the start, and each log weighs the
+//! same whatever its absolute error (ACES's 0.3 m would otherwise count twice Intel's 0.18 m).
+//!
+//! **Objective** ([`Objective`], `--objective`). `worst` (the default): the largest relative
+//! error over the tuning logs, so that a change must help the log it helps least (the worse
+//! log) and cannot buy a gain on one log with a loss on the other. `mean`: their mean, the
+//! objective of the first search, which chose defaults that gave Intel 0.120 m and ACES
+//! 0.113 m but 2.668 m on the validation log Freiburg 079: it accepted changes that made one
+//! tuning log much worse as long as the other gained more (`docs/tune/tune.md` of that search:
+//! update angle 6° took ACES from 0.314 to 0.196 m and Intel from 0.178 to 0.153 m, but 2° had
+//! made Intel 0.746 m). `all`: a value is accepted only if it lowers the relative error of
+//! every tuning log by more than [`TuneSettings::min_gain`]; among such values the lowest mean
+//! wins (the objective printed is the mean).
+//!
+//! **Smoothing** ([`Smoothing`], `--smooth`). The landscape is rough: neighbouring grid values
+//! often differ by a factor of two, because a few decisive associations go right or wrong. With
+//! `neighbours` (the default), a value of a parameter whose grid has three values or more is
+//! judged by the mean, log by log, of its relative errors and those of its grid neighbours (the
+//! next lower and higher values, with the other parameters where they are), so that a lucky
+//! isolated point is not chosen: the value must sit in a good region. The neighbours are runs
+//! the coordinate sweep makes anyway, so smoothing costs no run. Switches and choices (two
+//! values) are judged unsmoothed. `none` judges each value by its own runs.
 //!
 //! **Search.** Coordinate descent: for each parameter in the order of [`parameters`], every
-//! value of its grid is run with the other parameters at the current best; the best value
-//! (the current one on a tie, or when no value improves the objective by more than
-//! [`TuneSettings::min_gain`]) is kept before the next parameter. A round visits every
-//! parameter; rounds repeat until one changes nothing or [`TuneSettings::rounds`] are done.
-//! Every run is deterministic (the EKF draws no random numbers), and a configuration already
-//! scored is not run again, so the same settings give the same search, trial for trial.
+//! value of its grid is run with the other parameters at the current best; the value with the
+//! best (smoothed) objective is kept if it beats the current value's (smoothed) objective by
+//! more than [`TuneSettings::min_gain`] (for `all`: on every log), else the current value stays,
+//! before the next parameter. A round visits every parameter; rounds repeat until one changes
+//! nothing or [`TuneSettings::rounds`] are done. Every run is deterministic (the EKF draws no
+//! random numbers), and a configuration already scored is not run again, so the same settings
+//! give the same search, trial for trial.
+//!
+//! **Start** ([`TuneSettings::start`], `--start`). `hand` ([`LogRunConfig::hand_searched`], the
+//! default of the command) or `default` ([`LogRunConfig::default`]).
 //!
 //! **Validation.** The chosen configuration and the starting one are run on each validation log
 //! and reported in metres; these runs are made after the search and never change it.
@@ -398,20 +421,142 @@ pub struct TuneSettings {
     /// (default 0.002, i.e. 0.2 % of the starting error): smaller differences are within what
     /// one wrong pairing more or less changes.
     pub min_gain: f64,
+    /// How a value is scored (default [`Objective::Worst`]).
+    pub objective: Objective,
+    /// Whether a value is judged with its grid neighbours (default [`Smoothing::Neighbours`]).
+    pub smoothing: Smoothing,
+    /// What the start is, for the report (`hand-searched`, `default`).
+    pub start_label: String,
+}
+
+/// How a configuration's relative errors over the tuning logs (see the module documentation)
+/// become the number the search lowers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Objective {
+    /// The mean relative error (the first search's objective).
+    Mean,
+    /// The largest relative error: a change must help the worse tuning log.
+    Worst,
+    /// A change must lower every log's relative error by more than the minimum gain; the mean
+    /// ranks the changes that do.
+    All,
+}
+
+impl Objective {
+    /// The name on the command line.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Objective::Mean => "mean",
+            Objective::Worst => "worst",
+            Objective::All => "all",
+        }
+    }
+
+    /// What it is, in words.
+    #[must_use]
+    pub fn description(self) -> &'static str {
+        match self {
+            Objective::Mean => "mean over the tuning logs of each log's relation error relative to the start's",
+            Objective::Worst => "largest over the tuning logs of each log's relation error relative to the start's",
+            Objective::All => {
+                "a value is accepted only if it lowers every tuning log's relation error relative to the \
+                 start's by more than the minimum gain; the mean of the relative errors ranks those that do"
+            }
+        }
+    }
+
+    /// The objective of relative errors `relative` (one per tuning log): their mean, or largest.
+    #[must_use]
+    pub fn value(self, relative: &[f64]) -> f64 {
+        match self {
+            Objective::Worst => relative.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            Objective::Mean | Objective::All => relative.iter().sum::<f64>() / relative.len().max(1) as f64,
+        }
+    }
+
+    /// Whether relative errors `candidate` beat `incumbent` by more than `min_gain`: in the
+    /// objective, or for [`Objective::All`] on every log.
+    #[must_use]
+    pub fn improves(self, candidate: &[f64], incumbent: &[f64], min_gain: f64) -> bool {
+        match self {
+            Objective::Mean | Objective::Worst => self.value(candidate) < self.value(incumbent) - min_gain,
+            Objective::All => candidate.iter().zip(incumbent).all(|(c, i)| *c < *i - min_gain),
+        }
+    }
+}
+
+/// Whether a value is judged by its own runs or with its grid neighbours' (see the module
+/// documentation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Smoothing {
+    /// Each value by its own runs.
+    None,
+    /// The mean, log by log, of the value's relative errors and its grid neighbours', for a
+    /// parameter with three values or more.
+    Neighbours,
+}
+
+impl Smoothing {
+    /// The name on the command line.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Smoothing::None => "none",
+            Smoothing::Neighbours => "neighbours",
+        }
+    }
+}
+
+/// The relative errors a value is judged by: `relative[i]` (one vector per value, the values in
+/// ascending order), or with [`Smoothing::Neighbours`] and three values or more, the mean, log
+/// by log, of `relative[i − 1]`, `relative[i]` and `relative[i + 1]` where they exist.
+#[must_use]
+pub fn judged(relative: &[Vec<f64>], smoothing: Smoothing) -> Vec<Vec<f64>> {
+    if smoothing == Smoothing::None || relative.len() < 3 {
+        return relative.to_vec();
+    }
+    (0..relative.len())
+        .map(|i| {
+            let window = &relative[i.saturating_sub(1)..(i + 2).min(relative.len())];
+            (0..relative[i].len()).map(|log| window.iter().map(|r| r[log]).sum::<f64>() / window.len() as f64).collect()
+        })
+        .collect()
+}
+
+/// The index of the value the search keeps among values judged by `judged` (see [`judged`]),
+/// the current one at `incumbent`: the lowest objective among those that improve on the
+/// incumbent by more than `min_gain` (the first in order on a tie), or `incumbent`.
+#[must_use]
+pub fn choose(judged: &[Vec<f64>], incumbent: usize, objective: Objective, min_gain: f64) -> usize {
+    let mut chosen = incumbent;
+    for (i, candidate) in judged.iter().enumerate() {
+        if i != incumbent
+            && objective.improves(candidate, &judged[incumbent], min_gain)
+            && (chosen == incumbent || objective.value(candidate) < objective.value(&judged[chosen]))
+        {
+            chosen = i;
+        }
+    }
+    chosen
 }
 
 impl TuneSettings {
-    /// Every parameter, two rounds, whole logs, from `LogRunConfig::default()`.
+    /// Every parameter, two rounds, whole logs, from [`LogRunConfig::hand_searched`], the
+    /// [`Objective::Worst`] objective with [`Smoothing::Neighbours`].
     #[must_use]
     pub fn new(tuning: Vec<LogPair>, validation: Vec<LogPair>) -> Self {
         TuneSettings {
             tuning,
             validation,
             parameters: parameters(),
-            start: LogRunConfig::default(),
+            start: LogRunConfig::hand_searched(),
             rounds: 2,
             max_scans: None,
             min_gain: 0.002,
+            objective: Objective::Worst,
+            smoothing: Smoothing::Neighbours,
+            start_label: "hand-searched".to_string(),
         }
     }
 }
@@ -421,7 +566,9 @@ impl TuneSettings {
 pub struct Score {
     /// Mean translational relation error per tuning log, metres (in the order of the logs).
     pub errors: Vec<f64>,
-    /// Mean over the logs of the error relative to the starting configuration's.
+    /// Each error relative to the starting configuration's (1 at the start).
+    pub relative: Vec<f64>,
+    /// The [`Objective`] of the relative errors (unsmoothed).
     pub objective: f64,
 }
 
@@ -438,6 +585,9 @@ pub struct Trial {
     pub shown: String,
     /// Its score.
     pub score: Score,
+    /// The objective it was judged by: its own, or with [`Smoothing::Neighbours`] that of the
+    /// mean of its and its grid neighbours' relative errors.
+    pub judged: f64,
     /// Whether this was the incumbent (the value before the parameter was searched).
     pub incumbent: bool,
 }
@@ -460,6 +610,12 @@ pub struct Validation {
 pub struct TuneOutcome {
     /// Tuning log names.
     pub tuning: Vec<String>,
+    /// The objective.
+    pub objective: Objective,
+    /// The smoothing.
+    pub smoothing: Smoothing,
+    /// What the start was.
+    pub start_label: String,
     /// Scans per log (all when `None`).
     pub max_scans: Option<usize>,
     /// The parameters searched with their grids.
@@ -492,7 +648,8 @@ pub struct TuneOutcome {
 pub enum TuneEvent<'a> {
     /// The starting configuration was scored.
     Start(&'a Score),
-    /// A value was scored.
+    /// A value was scored (its `judged` objective is its own until the parameter's sweep is
+    /// done; the judged trials are in [`TuneOutcome::trials`]).
     Trial(&'a Trial),
     /// A parameter was searched: the value kept.
     Chosen {
@@ -515,6 +672,7 @@ struct Scorer<'a> {
     reference: Option<Vec<f64>>,
     cache: Vec<(Vec<u64>, Score)>,
     keys: Vec<Parameter>,
+    objective: Objective,
 }
 
 impl Scorer<'_> {
@@ -533,9 +691,9 @@ impl Scorer<'_> {
             errors.push(relation_error(pair, relations, config, self.max_scans)?[0]);
         }
         let reference = self.reference.get_or_insert_with(|| errors.clone());
-        let objective =
-            errors.iter().zip(reference.iter()).map(|(e, r)| e / r.max(1e-9)).sum::<f64>() / errors.len() as f64;
-        let score = Score { errors, objective };
+        let relative: Vec<f64> = errors.iter().zip(reference.iter()).map(|(e, r)| e / r.max(1e-9)).collect();
+        let objective = self.objective.value(&relative);
+        let score = Score { errors, relative, objective };
         self.cache.push((key, score.clone()));
         Ok(score)
     }
@@ -595,6 +753,7 @@ pub fn tune(settings: &TuneSettings, progress: &mut dyn FnMut(TuneEvent<'_>)) ->
         reference: None,
         cache: Vec::new(),
         keys: parameters(),
+        objective: settings.objective,
     };
     let start = scorer.score(&settings.start)?;
     progress(TuneEvent::Start(&start));
@@ -608,39 +767,40 @@ pub fn tune(settings: &TuneSettings, progress: &mut dyn FnMut(TuneEvent<'_>)) ->
         let mut changed = false;
         for parameter in &settings.parameters {
             let current = parameter.value(&best_config);
-            let incumbent = Trial {
+            let trial = |value: f64, score: Score, incumbent: bool| Trial {
                 round,
                 parameter: parameter.name,
-                value: current,
-                shown: parameter.show(current),
-                score: best.clone(),
-                incumbent: true,
+                value,
+                shown: parameter.show(value),
+                judged: score.objective,
+                score,
+                incumbent,
             };
+            let incumbent = trial(current, best.clone(), true);
             progress(TuneEvent::Trial(&incumbent));
-            let mut chosen = incumbent.clone();
-            trials.push(incumbent);
+            let mut sweep = vec![incumbent];
             for &value in parameter.grid.iter().filter(|v| v.to_bits() != current.to_bits()) {
-                let config = parameter.with(&best_config, value);
-                let score = scorer.score(&config)?;
-                let trial = Trial {
-                    round,
-                    parameter: parameter.name,
-                    value,
-                    shown: parameter.show(value),
-                    score,
-                    incumbent: false,
-                };
-                progress(TuneEvent::Trial(&trial));
-                if trial.score.objective < chosen.score.objective {
-                    chosen = trial.clone();
-                }
-                trials.push(trial);
+                let score = scorer.score(&parameter.with(&best_config, value))?;
+                let t = trial(value, score, false);
+                progress(TuneEvent::Trial(&t));
+                sweep.push(t);
             }
-            if !chosen.incumbent && chosen.score.objective < best.objective - settings.min_gain {
-                best_config = parameter.with(&best_config, chosen.value);
-                best = chosen.score.clone();
+            // Judge the values in ascending order (the neighbours of smoothing), then keep one.
+            let mut order: Vec<usize> = (0..sweep.len()).collect();
+            order.sort_by(|&a, &b| sweep[a].value.total_cmp(&sweep[b].value));
+            let relative: Vec<Vec<f64>> = order.iter().map(|&i| sweep[i].score.relative.clone()).collect();
+            let by_value = judged(&relative, settings.smoothing);
+            for (k, &i) in order.iter().enumerate() {
+                sweep[i].judged = settings.objective.value(&by_value[k]);
+            }
+            let at = order.iter().position(|&i| i == 0).unwrap_or(0);
+            let chosen = order[choose(&by_value, at, settings.objective, settings.min_gain)];
+            if chosen != 0 {
+                best_config = parameter.with(&best_config, sweep[chosen].value);
+                best = sweep[chosen].score.clone();
                 changed = true;
             }
+            trials.extend(sweep);
             let value = parameter.value(&best_config);
             kept.push((round, parameter.name, parameter.show(value), best.objective));
             progress(TuneEvent::Chosen { parameter, value, objective: best.objective });
@@ -659,6 +819,9 @@ pub fn tune(settings: &TuneSettings, progress: &mut dyn FnMut(TuneEvent<'_>)) ->
     }
     Ok(TuneOutcome {
         tuning: settings.tuning.iter().map(|t| t.name.clone()).collect(),
+        objective: settings.objective,
+        smoothing: settings.smoothing,
+        start_label: settings.start_label.clone(),
         max_scans: settings.max_scans,
         parameters: settings.parameters.clone(),
         start,
@@ -693,11 +856,15 @@ impl TuneOutcome {
     /// The whole search as JSON: settings, grids, every trial, the chosen values, validation.
     #[must_use]
     pub fn to_json(&self) -> serde_json::Value {
-        let score = |s: &Score| serde_json::json!({"errors_m": s.errors, "objective": s.objective});
+        let score =
+            |s: &Score| serde_json::json!({"errors_m": s.errors, "relative": s.relative, "objective": s.objective});
         serde_json::json!({
             "format": "smartrob-tune",
-            "version": 1,
-            "objective": "mean over the tuning logs of the mean translational relation error relative to the start's",
+            "version": 2,
+            "objective": self.objective.name(),
+            "objective_description": self.objective.description(),
+            "smoothing": self.smoothing.name(),
+            "start_label": self.start_label,
             "tuning_logs": self.tuning,
             "max_scans": self.max_scans,
             "rounds": self.rounds,
@@ -719,7 +886,9 @@ impl TuneOutcome {
                 "shown": t.shown,
                 "incumbent": t.incumbent,
                 "errors_m": t.score.errors,
+                "relative": t.score.relative,
                 "objective": t.score.objective,
+                "judged": t.judged,
             })).collect::<Vec<_>>(),
             "validation": self.validation.iter().map(|v| serde_json::json!({
                 "log": v.log,
@@ -737,7 +906,7 @@ impl TuneOutcome {
     #[must_use]
     pub fn table(&self) -> String {
         let mut out = String::from(
-            "| round | parameter | values tried: objective (error per log, m) | kept |\n|---|---|---|---|\n",
+            "| round | parameter | values tried: objective [judged] (error per log, m) | kept |\n|---|---|---|---|\n",
         );
         for (round, name, shown, objective) in &self.kept {
             let cells: Vec<String> = self
@@ -747,7 +916,13 @@ impl TuneOutcome {
                 .map(|t| {
                     let errors = t.score.errors.iter().map(|e| format!("{e:.3}")).collect::<Vec<_>>().join("/");
                     let mark = if t.incumbent { "*" } else { "" };
-                    format!("{}{mark}: {:.3} ({errors})", t.shown, t.score.objective)
+                    let judged =
+                        if self.smoothing == Smoothing::None || t.judged.to_bits() == t.score.objective.to_bits() {
+                            String::new()
+                        } else {
+                            format!(" [{:.3}]", t.judged)
+                        };
+                    format!("{}{mark}: {:.3}{judged} ({errors})", t.shown, t.score.objective)
                 })
                 .collect();
             let _ = writeln!(out, "| {round} | {name} | {} | {shown} ({objective:.3}) |", cells.join(", "));
@@ -760,13 +935,22 @@ impl TuneOutcome {
     pub fn markdown(&self) -> String {
         let mut out = String::from("# Search of the real-log defaults (`smartrob tune`)\n\n");
         let scans = self.max_scans.map_or("whole logs".to_string(), |n| format!("first {n} scans of each log"));
+        let smoothing = match self.smoothing {
+            Smoothing::None => "each value judged by its own runs".to_string(),
+            Smoothing::Neighbours => "each value of a parameter with three values or more judged by the mean, log by \
+                                      log, of its relative errors and its grid neighbours' (in brackets)"
+                .to_string(),
+        };
         let _ = writeln!(
             out,
-            "Tuning logs: {} ({scans}). Objective: mean over the tuning logs of the mean translational \
-             relation error (Kümmerle et al. 2009) relative to the starting configuration's (1 = start). \
-             Coordinate descent over the grid of each parameter, {} round(s), {} distinct configurations \
-             run, {:.1} s. `*` marks the incumbent value when the parameter was searched.\n",
+            "Tuning logs: {} ({scans}). Start: {}. Objective `{}`: {} (Kümmerle et al. 2009 translational \
+             relation error; 1 = start); {smoothing}. Coordinate descent over the grid of each parameter, {} \
+             round(s), {} distinct configurations run, {:.1} s. `*` marks the incumbent value when the parameter \
+             was searched.\n",
             self.tuning.join(", "),
+            self.start_label,
+            self.objective.name(),
+            self.objective.description(),
             self.rounds,
             self.runs,
             self.wall_time
@@ -815,5 +999,72 @@ impl TuneOutcome {
         let md = dir.join(TUNE_MD);
         write_atomic(&md, self.markdown().as_bytes()).map_err(Box::new)?;
         Ok(vec![json, md])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn worst_refuses_a_gain_on_one_log_bought_with_a_loss_on_the_other() {
+        // Relative errors (intel, aces) of three values; the incumbent is the middle one.
+        let values = vec![vec![0.5, 1.3], vec![1.0, 1.0], vec![0.9, 0.95]];
+        // The mean prefers the first value (0.9), which makes aces 30 % worse.
+        assert_eq!(choose(&values, 1, Objective::Mean, 0.002), 0);
+        // The worst log decides: the first value's worst is 1.3; the third helps both.
+        assert_eq!(choose(&values, 1, Objective::Worst, 0.002), 2);
+        assert_eq!(choose(&values, 1, Objective::All, 0.002), 2);
+        // All refuses a value that leaves one log unchanged, worst refuses a gain below min_gain.
+        let flat = vec![vec![0.5, 1.0], vec![1.0, 1.0]];
+        assert_eq!(choose(&flat, 1, Objective::All, 0.002), 1);
+        assert_eq!(choose(&flat, 1, Objective::Worst, 0.002), 1);
+        assert_eq!(choose(&flat, 1, Objective::Mean, 0.002), 0);
+    }
+
+    #[test]
+    fn smoothing_passes_over_a_lucky_isolated_value() {
+        // One log; values in ascending order. Value 1 is a lucky dip between two bad values,
+        // values 3 and 4 form a good region. The incumbent is value 0.
+        let raw: Vec<Vec<f64>> = [1.0, 0.3, 2.0, 0.6, 0.6].iter().map(|&r| vec![r]).collect();
+        assert_eq!(choose(&raw, 0, Objective::Worst, 0.002), 1, "unsmoothed, the lucky dip wins");
+        let smooth = judged(&raw, Smoothing::Neighbours);
+        let means = [0.65, 1.1, 2.9 / 3.0, 3.2 / 3.0, 0.6];
+        for (s, m) in smooth.iter().zip(means) {
+            assert!((s[0] - m).abs() < 1e-12, "smoothed {s:?}, expected {m}");
+        }
+        assert_eq!(choose(&smooth, 0, Objective::Worst, 0.002), 4, "smoothed, the good region wins");
+        // Two values (a switch) are never smoothed.
+        let switch = vec![vec![1.0], vec![0.2]];
+        assert_eq!(judged(&switch, Smoothing::Neighbours), switch);
+    }
+
+    #[test]
+    fn objective_values() {
+        let r = [0.8, 1.2, 0.7];
+        assert!((Objective::Mean.value(&r) - 0.9).abs() < 1e-12);
+        assert!((Objective::All.value(&r) - 0.9).abs() < 1e-12);
+        assert!((Objective::Worst.value(&r) - 1.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn hand_searched_differs_from_the_default_in_the_five_documented_values() {
+        let hand = LogRunConfig::hand_searched();
+        let default = LogRunConfig::default();
+        let differ: Vec<(&str, f64)> = parameters()
+            .iter()
+            .filter(|p| p.value(&hand).to_bits() != p.value(&default).to_bits())
+            .map(|p| (p.name, p.value(&hand)))
+            .collect();
+        assert_eq!(
+            differ,
+            vec![
+                ("update_angle", 0.05),
+                ("odom_sigma_per_metre", 0.05),
+                ("odometry_calibration_gain", 0.0),
+                ("new_line_min_length", 0.6),
+                ("merge_probability", 0.99),
+            ]
+        );
     }
 }
