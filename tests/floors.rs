@@ -68,3 +68,29 @@ fn narrow_door_closes_both_jambs_of_its_thick_wall() {
         );
     }
 }
+
+#[test]
+fn thin_offices_passes_its_thin_wall_doors_and_maps_no_segment_across_them() {
+    // Seed 12 once ended `stuck` in a 1.0 m door (a thin wall's tip against the front corner,
+    // the back-off driving into it); seed 8 mapped the corridor wall as one segment across its
+    // three doors (precision 0.966); seed 1, with that fixed, ended `no_reachable_open_ends`
+    // with the office side of a door's tips unseen.
+    for seed in [1, 8, 12] {
+        let run = explore("thin_offices", seed, FilterKind::Full);
+        let m = &verdict(&run).map;
+        let ate = verdict(&run).ate_rmse.unwrap_or(f64::INFINITY);
+        let line = format!(
+            "thin_offices seed {seed}: ended {}, precision {:.3}, recall {:.3}, ghosts {}, ATE {ate:.3} m",
+            run.ended, m.precision, m.recall, m.ghost_segments
+        );
+        assert!(
+            run.ended == EndReason::AllChainsClosed
+                && m.precision >= 0.97
+                && m.recall >= 0.95
+                && m.ghost_segments == 0
+                && ate <= 0.05,
+            "{line}\n{}",
+            wall_report(&run)
+        );
+    }
+}

@@ -379,9 +379,29 @@ impl SideCoverage {
     /// (0: the end with the smaller abscissa, as in [`MapLine::segment`]).
     #[must_use]
     pub fn both_sides_near(&self, line: &MapLine, end: usize, tolerance: f64) -> bool {
-        let Some(sides) = self.lines.get(&line.id) else { return false };
+        self.seen_near(line, end, tolerance).is_some_and(|seen| seen.iter().all(|&s| s))
+    }
+
+    /// When exactly one side of `line` was seen within `tolerance` of its end `end`: the unit
+    /// normal (map frame) pointing to the other, unseen side. Where to look from to close a
+    /// thin-wall tip (the explorer's goal for it).
+    #[must_use]
+    pub fn unseen_side_near(&self, line: &MapLine, end: usize, tolerance: f64) -> Option<Vector2<f64>> {
+        let seen = self.seen_near(line, end, tolerance)?;
+        let normal = self.lines.get(&line.id)?.normal;
+        match seen {
+            [true, false] => Some(-normal),
+            [false, true] => Some(normal),
+            _ => None,
+        }
+    }
+
+    /// Per side (0: where the recorded normal points), whether it was seen within `tolerance`
+    /// of the end; `None` for a line with no record.
+    fn seen_near(&self, line: &MapLine, end: usize, tolerance: f64) -> Option<[bool; 2]> {
+        let sides = self.lines.get(&line.id)?;
         let s_end = line.line.abscissa(line.segment[end]);
-        sides.seen.iter().all(|seen| {
+        Some(sides.seen.map(|seen| {
             seen.is_some_and(|[lo, hi]| {
                 let (a, b) = (line.line.abscissa(lo), line.line.abscissa(hi));
                 let (a, b) = (a.min(b), a.max(b));
@@ -391,7 +411,7 @@ impl SideCoverage {
                     b >= s_end - tolerance
                 }
             })
-        })
+        }))
     }
 }
 
@@ -479,7 +499,7 @@ fn thin_wall_ends(a: &MapLine, b: &MapLine, config: &ChainConfig) -> [Option<(us
         return [None, None];
     }
     let mut best: [Option<(f64, (usize, usize))>; 2] = [None, None];
-    for ea in 0..2 {
+    for (ea, best) in best.iter_mut().enumerate() {
         for eb in 0..2 {
             let (pa, pb) = (a.segment[ea], b.segment[eb]);
             // Each face runs away from its end in the same direction.
@@ -491,8 +511,8 @@ fn thin_wall_ends(a: &MapLine, b: &MapLine, config: &ChainConfig) -> [Option<(us
             let along = offset.dot(&da).abs();
             let across = [a.line.signed_distance(pb).abs(), b.line.signed_distance(pa).abs()];
             let thick = across.iter().all(|&d| d >= config.min_wall_thickness && d <= config.max_wall_thickness);
-            if thick && along <= config.corner_tolerance && best[ea].is_none_or(|(d, _)| offset.norm() < d) {
-                best[ea] = Some((offset.norm(), (ea, eb)));
+            if thick && along <= config.corner_tolerance && best.is_none_or(|(d, _)| offset.norm() < d) {
+                *best = Some((offset.norm(), (ea, eb)));
             }
         }
     }
@@ -756,18 +776,27 @@ mod tests {
             !open.is_empty()
         };
         let mut sides = SideCoverage::default();
+        let tolerance = config.thin_tip_tolerance;
         assert!(open_at_tip(&sides), "nothing seen: the tip is open");
+        assert_eq!(sides.unseen_side_near(partition, tip_end, tolerance), None, "no side seen: none to name");
         // One side all along, up to the tip: still open (the wall may go on behind).
         see(&mut sides, partition, 1.0, Point2::new(0.1, 0.0), Point2::new(3.0, 0.0));
-        assert!(!sides.both_sides_near(partition, tip_end, config.thin_tip_tolerance));
+        assert!(!sides.both_sides_near(partition, tip_end, tolerance));
         assert!(open_at_tip(&sides), "one side seen: the tip is open");
+        // The unseen side is the other one: where to look from.
+        let unseen = sides.unseen_side_near(partition, tip_end, tolerance).expect("one side seen");
+        assert!((unseen + partition.line.normal()).norm() < 1e-12, "{unseen:?}");
         // The other side, but only up to 0.5 m short of the tip: still open.
         see(&mut sides, partition, -1.0, Point2::new(0.3, 0.0), Point2::new(2.5, 0.0));
         assert!(open_at_tip(&sides), "other side not near the tip: open");
+        assert!(sides
+            .unseen_side_near(partition, tip_end, tolerance)
+            .is_some_and(|n| (n + partition.line.normal()).norm() < 1e-12));
         // The other side up to 0.2 m of the tip: closed.
         see(&mut sides, partition, -1.0, Point2::new(2.0, 0.0), Point2::new(2.8, 0.0));
-        assert!(sides.both_sides_near(partition, tip_end, config.thin_tip_tolerance));
+        assert!(sides.both_sides_near(partition, tip_end, tolerance));
         assert!(!open_at_tip(&sides), "both sides near the tip: closed");
+        assert_eq!(sides.unseen_side_near(partition, tip_end, tolerance), None, "both seen: none unseen");
         // The end at the outer wall is a T-junction, not a tip: the other end needs no sides.
         assert!(!sides.both_sides_near(partition, 1 - tip_end, 0.0) || partition.segment[1 - tip_end].x < 0.2);
         // Without side coverage the old rule holds.

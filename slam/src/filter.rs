@@ -450,7 +450,13 @@ impl EkfSlam {
             let obs = &segments[i];
             let f = &mut self.features[slot];
             let known = f.extent(line);
-            let grown = match support_pieces(&support[i], line, pose, self.config.gating.max_gap) {
+            let grown = match support_pieces(
+                &support[i],
+                line,
+                pose,
+                self.config.gating.max_gap,
+                self.config.gating.max_support_gap,
+            ) {
                 Some(pieces) => grow_by_pieces(known, &pieces, self.config.gating.max_gap),
                 None => known.union(SegmentExtent::of_points(
                     line,

@@ -198,6 +198,11 @@ pub struct ExplorerConfig {
     pub goal_beyond_end: f64,
     /// ... and any free cell within this of it will do, m (default 0.9).
     pub goal_radius: f64,
+    /// A thin-wall tip seen from one side only is looked at from a goal this far from the tip
+    /// on the unseen side, m (default 0.8; where no path leads there, the goal beyond the end) ...
+    pub tip_goal_distance: f64,
+    /// ... reached within this, m (default 0.3).
+    pub tip_goal_radius: f64,
     /// Open ends this close to a set-aside one are set aside too, m (default 0.5).
     pub set_aside_radius: f64,
     /// After a contour closes, its open ends this close to where it was joined are set aside, m
@@ -266,6 +271,8 @@ impl Default for ExplorerConfig {
             caution_speed: 0.15,
             goal_beyond_end: 0.6,
             goal_radius: 0.9,
+            tip_goal_distance: 0.8,
+            tip_goal_radius: 0.3,
             set_aside_radius: 0.5,
             joined_radius: 1.0,
             keyframe_distance: 0.3,
@@ -459,9 +466,21 @@ impl Explorer {
                 Mode::Wait { resume, .. } => resume,
                 other => Box::new(other),
             };
-            // Back away from the side the contact is on: forward when something is closer
-            // behind than ahead (pushed from behind, or against a wall while backing).
-            let direction = if scan.rear_clearance < scan.front_clearance { 1.0 } else { -1.0 };
+            // Back away from the contact: the point nearest the body's outline. Forward when it
+            // is behind the axle (pushed from behind, or against a wall while backing); back
+            // when it is ahead, also where it touches a front corner from the side (a thin
+            // wall's tip in a door), which the clearances within the body's width miss.
+            let direction = match scan.contact_ahead {
+                Some(ahead) => {
+                    if ahead {
+                        -1.0
+                    } else {
+                        1.0
+                    }
+                }
+                None if scan.rear_clearance < scan.front_clearance => 1.0,
+                None => -1.0,
+            };
             self.mode = Mode::Backoff {
                 until: time + c.backoff_time,
                 turn_until: time + c.backoff_time + c.backoff_turn_time,
@@ -730,14 +749,20 @@ impl Explorer {
             candidates.sort_by(|a, b| (a.point - here).norm().total_cmp(&(b.point - here).norm()));
             let end = candidates[0];
             // Stand beyond the open end, on the free side, where the unseen continuation of the
-            // wall will come into view.
-            let goal = end.point + end.outward * c.goal_beyond_end;
+            // wall will come into view; at a thin-wall tip seen from one side, first beside the
+            // tip on the unseen side (from the door's middle, beyond the end, the tip's far side
+            // is not in view).
+            let beyond = (end.point + end.outward * c.goal_beyond_end, c.goal_radius);
             let clearance = crate::policy::grid::Clearance {
                 least: min_clearance,
                 preferred: c.clearance.max(min_clearance),
                 soft: c.soft_clearance,
             };
-            match self.grid.plan(here, goal, clearance, c.goal_radius) {
+            let path = self
+                .tip_goal(map, &end)
+                .and_then(|(goal, radius)| self.grid.plan(here, goal, clearance, radius))
+                .or_else(|| self.grid.plan(here, beyond.0, clearance, beyond.1));
+            match path {
                 Some(path) => {
                     self.stats.paths_planned += 1;
                     self.mode = Mode::Travel { path, next: 0, target: end.point, started: time };
@@ -746,6 +771,15 @@ impl Explorer {
                 None => self.set_aside(end.point, "no collision-free path on the known grid"),
             }
         }
+    }
+
+    /// The goal (and its radius) from which the unseen side of a thin-wall tip comes into view,
+    /// when `end` is such a tip: its line was seen near the end from one side only.
+    fn tip_goal(&self, map: &MapSnapshot, end: &OpenEnd) -> Option<(Point2<f64>, f64)> {
+        let line = map.lines.iter().find(|l| l.id == end.line)?;
+        let index = usize::from((line.segment[1] - end.point).norm() < (line.segment[0] - end.point).norm());
+        let unseen = self.sides.unseen_side_near(line, index, map.chain_config.thin_tip_tolerance)?;
+        Some((end.point + unseen * self.config.tip_goal_distance, self.config.tip_goal_radius))
     }
 
     /// The wall-following controller on the nearest point on the followed side. In a narrow
@@ -801,6 +835,9 @@ struct ScanView {
     rear_clearance: f64,
     /// Nearest point on the followed side (or ahead): distance and bearing in the robot frame.
     nearest_on_side: Option<(f64, f64)>,
+    /// The point nearest the body's outline (the contact after a bump, or next to it) lies
+    /// ahead of the axle (`Some(true)`) or behind it (`None` without points).
+    contact_ahead: Option<bool>,
     /// Free width across the robot: the nearest points abeam on both sides, added, metres
     /// (`None` unless both sides have a point within the side range).
     width_across: Option<f64>,
@@ -814,8 +851,15 @@ impl ScanView {
         let mut rear = f64::INFINITY;
         let mut nearest: Option<(f64, f64)> = None;
         let mut abeam = [f64::INFINITY; 2];
+        let mut outline = (f64::INFINITY, None);
         let (cos_abeam, pi) = (config.abeam_angle.cos(), std::f64::consts::PI);
         for p in points {
+            // Squared distance to the body's rectangle (0 inside it).
+            let (ox, oy) = ((p.x.abs() - body.half_length).max(0.0), (p.y.abs() - body.half_width).max(0.0));
+            let to_outline = ox * ox + oy * oy;
+            if to_outline < outline.0 {
+                outline = (to_outline, Some(p.x > 0.0));
+            }
             if p.x > 0.0 && p.y.abs() < body.half_width + config.front_margin {
                 front = front.min(p.x - body.half_length);
                 if p.y.abs() < body.half_width + config.travel_front_margin {
@@ -853,6 +897,7 @@ impl ScanView {
             travel_front_clearance: travel_front,
             rear_clearance: rear,
             nearest_on_side: nearest,
+            contact_ahead: outline.1,
             width_across,
         }
     }
@@ -871,6 +916,7 @@ impl ScanView {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Vector2;
     use smartrob_slam::filter::{Slam, SlamConfig};
 
     /// A wall 0.5 m ahead of the robot, across its whole field of view.
@@ -902,6 +948,30 @@ mod tests {
         explorer.step(2.0, false, &points, &map);
         assert_eq!(explorer.mode_name(), "following", "then it resumes what it was doing");
         assert_eq!(explorer.stats().bumps, 1);
+    }
+
+    #[test]
+    fn bump_at_a_front_corner_backs_away_from_it() {
+        // In a door: a thin wall's tip touches the front-left corner from the side (a wall runs
+        // from it ahead to the left), and the other jamb lies beside the rear half, nearer the
+        // rear face's band than the tip is to the front face's. Driving forward would push into
+        // the tip (seen stuck in thin_offices' doors): the robot backs away from the contact.
+        let map = empty_map();
+        let mut explorer = explorer(ExplorerConfig::default());
+        let mut points: Vec<Point2<f64>> =
+            (0..20).map(|i| Point2::new(0.19, 0.31) + Vector2::new(0.18, 0.98) * (0.05 * f64::from(i))).collect();
+        points.extend((0..10).map(|i| Point2::new(-0.17 - 0.05 * f64::from(i), -0.36)));
+        let scan = ScanView::new(&points, &ExplorerConfig::default(), explorer.body);
+        assert!(scan.rear_clearance < scan.front_clearance, "the clearances alone would say forward: {scan:?}");
+        assert_eq!(scan.contact_ahead, Some(true));
+        explorer.step(0.0, false, &points, &map);
+        let bumped = explorer.step(0.1, true, &points, &map);
+        assert_eq!(explorer.mode_name(), "backing off");
+        assert!(bumped.v < 0.0, "away from the tip: {bumped:?}");
+        // Pushed from behind (the nearest point is behind the axle): forward.
+        let behind: Vec<Point2<f64>> = (-5..=5).map(|i| Point2::new(-0.18, 0.05 * f64::from(i))).collect();
+        assert_eq!(ScanView::new(&behind, &ExplorerConfig::default(), explorer.body).contact_ahead, Some(false));
+        assert_eq!(ScanView::new(&[], &ExplorerConfig::default(), explorer.body).contact_ahead, None);
     }
 
     #[test]

@@ -165,11 +165,24 @@ pub struct GatingConfig {
     /// observation fails the match gate now and then (1% of them at 0.99); without this band
     /// each failure would duplicate a wall.
     pub new_line_probability: f64,
+    /// Two neighbouring supporting points of an observed segment farther apart than this, along
+    /// the line, leave the stretch between them unseen however sparse the scan is there:
+    /// it never grows a map segment (metres, default 0.8). A far or grazing view spaces the
+    /// points of a wall by a metre and more, as wide as a door: without this cap the sparse
+    /// points on both sides of a door in a thin wall make one segment across the door.
+    /// Smaller than the narrowest door the robot passes (0.9 m).
+    pub max_support_gap: f64,
 }
 
 impl Default for GatingConfig {
     fn default() -> Self {
-        GatingConfig { probability: 0.99, max_gap: 0.25, max_slack: 0.25, new_line_probability: 0.9999 }
+        GatingConfig {
+            probability: 0.99,
+            max_gap: 0.25,
+            max_slack: 0.25,
+            new_line_probability: 0.9999,
+            max_support_gap: 0.8,
+        }
     }
 }
 

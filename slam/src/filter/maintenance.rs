@@ -67,15 +67,16 @@ impl EkfSlam {
         for (k, &i) in new.iter().enumerate() {
             let line = self.estimator.line(first_slot + k);
             let obs = &segments[i];
-            let extent = support_pieces(&support[i], line, pose, self.config.gating.max_gap)
-                .and_then(|pieces| pieces.into_iter().max_by(|a, b| a.length().total_cmp(&b.length())))
-                .unwrap_or_else(|| {
-                    SegmentExtent::of_points(
-                        line,
-                        pose.transform_point(obs.endpoints[0]),
-                        pose.transform_point(obs.endpoints[1]),
-                    )
-                });
+            let extent =
+                support_pieces(&support[i], line, pose, self.config.gating.max_gap, self.config.gating.max_support_gap)
+                    .and_then(|pieces| pieces.into_iter().max_by(|a, b| a.length().total_cmp(&b.length())))
+                    .unwrap_or_else(|| {
+                        SegmentExtent::of_points(
+                            line,
+                            pose.transform_point(obs.endpoints[0]),
+                            pose.transform_point(obs.endpoints[1]),
+                        )
+                    });
             let id = LineId(self.next_id);
             self.next_id += 1;
             self.features.push(Feature {
@@ -347,7 +348,8 @@ pub(crate) fn support_points(extraction: &Extraction) -> Vec<Vec<Point2<f64>>> {
 
 /// The stretches of `line` (map frame) that an observed segment's supporting points cover: the
 /// points' abscissae, cut wherever two neighbours are more than `min_gap` and more than three
-/// times the median spacing apart. A gap in the support is a stretch that the scan did not see
+/// times the median spacing apart, and always where they are more than `max_cut` apart
+/// ([`GatingConfig::max_support_gap`](super::GatingConfig::max_support_gap)). A gap in the support is a stretch that the scan did not see
 /// (beams that returned nothing, or hit something nearer); a segment fitted across it (two
 /// collinear objects, or a wall and a pillar lined up with it) must not grow a map segment over
 /// it. `None` when fewer than two points are known (the extraction did not label them).
@@ -356,6 +358,7 @@ pub(crate) fn support_pieces(
     line: Line,
     pose_map_robot: Pose2,
     min_gap: f64,
+    max_cut: f64,
 ) -> Option<Vec<SegmentExtent>> {
     if points_in_robot.len() < 2 {
         return None;
@@ -377,7 +380,7 @@ pub(crate) fn support_pieces(
     }
     let mut spacing: Vec<f64> = s.windows(2).map(|w| w[1] - w[0]).collect();
     let (_, median, _) = spacing.select_nth_unstable_by(s.len() / 2 - 1, f64::total_cmp);
-    let cut = min_gap.max(3.0 * *median);
+    let cut = min_gap.max((3.0 * *median).min(max_cut));
     let mut pieces = Vec::new();
     let mut start = s[0];
     for w in s.windows(2) {
@@ -400,5 +403,38 @@ pub(crate) fn grow_by_pieces(known: SegmentExtent, pieces: &[SegmentExtent], max
         let Some((k, piece)) = next else { return grown };
         used[k] = true;
         grown = grown.union(*piece);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Robot at the map origin, the line y = 1 (α = 90°, r = 1), points on it at these x.
+    fn pieces_at(xs: &[f64], min_gap: f64, max_cut: f64) -> Vec<(f64, f64)> {
+        let line = Line::new(std::f64::consts::FRAC_PI_2, 1.0);
+        let points: Vec<Point2<f64>> = xs.iter().map(|&x| Point2::new(x, 1.0)).collect();
+        let pieces = support_pieces(&points, line, Pose2::new(0.0, 0.0, 0.0), min_gap, max_cut).unwrap();
+        let mut spans: Vec<(f64, f64)> = pieces.iter().map(|p| (p.start.min(p.end), p.start.max(p.end))).collect();
+        spans.sort_by(|a, b| a.0.total_cmp(&b.0));
+        spans
+    }
+
+    #[test]
+    fn support_is_cut_at_gaps_wider_than_three_spacings_and_always_past_the_cap() {
+        // Dense points with a 1 m hole: two pieces, whatever the cap.
+        let mut dense: Vec<f64> = (0..=10).map(|i| 0.1 * f64::from(i)).collect();
+        dense.extend((0..=10).map(|i| 2.0 + 0.1 * f64::from(i)));
+        assert_eq!(pieces_at(&dense, 0.25, f64::INFINITY).len(), 2);
+        assert_eq!(pieces_at(&dense, 0.25, 0.8).len(), 2);
+        // Sparse points a metre apart (a far, grazing view across a door): one piece when only
+        // the spacing counts, none of the unseen stretches kept under the cap.
+        let sparse = [0.0, 1.0, 2.0, 3.0, 3.1, 3.2];
+        assert_eq!(pieces_at(&sparse, 0.25, f64::INFINITY).len(), 1);
+        let capped = pieces_at(&sparse, 0.25, 0.8);
+        assert_eq!(capped.len(), 4, "{capped:?}");
+        assert!(capped.iter().all(|&(a, b)| b - a <= 0.2 + 1e-9), "{capped:?}");
+        // Neighbours within the gap always stay together, even under a cap below it.
+        assert_eq!(pieces_at(&[0.0, 0.2, 0.4, 0.6], 0.25, 0.1).len(), 1);
     }
 }

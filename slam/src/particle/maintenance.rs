@@ -44,9 +44,10 @@ pub(crate) fn grow_extent(
     obs: &LineObservation,
     support: &[Point2<f64>],
     max_gap: f64,
+    max_cut: f64,
 ) -> Segment {
     let known = entry.extent();
-    let grown = match support_pieces(support, entry.line, pose, max_gap) {
+    let grown = match support_pieces(support, entry.line, pose, max_gap, max_cut) {
         Some(pieces) => grow_by_pieces(known, &pieces, max_gap),
         None => known.union(SegmentExtent::of_points(
             entry.line,
@@ -65,11 +66,12 @@ pub(crate) fn new_line(
     obs: &LineObservation,
     support: &[Point2<f64>],
     max_gap: f64,
+    max_cut: f64,
     step: u64,
 ) -> MapEntry {
     let (line, jac) = obs.line.to_parent(pose);
     let c = jac.wrt_line * obs.covariance * jac.wrt_line.transpose();
-    let extent = support_pieces(support, line, pose, max_gap)
+    let extent = support_pieces(support, line, pose, max_gap, max_cut)
         .and_then(|pieces| pieces.into_iter().max_by(|a, b| a.length().total_cmp(&b.length())))
         .unwrap_or_else(|| {
             SegmentExtent::of_points(
@@ -339,7 +341,7 @@ mod tests {
             endpoints: Segment::new(Point2::new(z.r, -1.0), Point2::new(z.r, 1.0)),
             num_points: 30,
         };
-        let mut e = new_line(pose, &obs, &[], 0.25, 0);
+        let mut e = new_line(pose, &obs, &[], 0.25, 0.5, 0);
         let exact = LineObservation { line: z, ..obs };
         for _ in 0..100 {
             let (line, c) = fuse_observation(&e, pose, &exact).unwrap();

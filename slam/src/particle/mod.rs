@@ -102,6 +102,7 @@ impl ParticleSlam {
                 new_line: matched.max(chi2_quantile(2, probability(config.gating.new_line_probability, 0.9999))),
                 max_gap: config.gating.max_gap,
                 max_slack: config.gating.max_slack,
+                max_support_gap: config.gating.max_support_gap,
             },
             merge_gate: chi2_quantile(2, probability(config.merge.probability, 0.99)),
             resamplings: 0,
@@ -312,7 +313,14 @@ impl ParticleSlam {
             };
             let mut e = entry.clone();
             e.set_line(line, c);
-            e.segment = maintenance::grow_extent(&e, pose, &segments[i], &support[i], self.gates.max_gap);
+            e.segment = maintenance::grow_extent(
+                &e,
+                pose,
+                &segments[i],
+                &support[i],
+                self.gates.max_gap,
+                self.gates.max_support_gap,
+            );
             e.observations += 1;
             e.last_seen_step = self.step;
             p.map.insert(id, e);
@@ -335,7 +343,14 @@ impl ParticleSlam {
             }
             let id = LineId(self.next_id);
             self.next_id = self.next_id.wrapping_add(1);
-            let entry = maintenance::new_line(pose, &segments[i], &support[i], self.gates.max_gap, self.step);
+            let entry = maintenance::new_line(
+                pose,
+                &segments[i],
+                &support[i],
+                self.gates.max_gap,
+                self.gates.max_support_gap,
+                self.step,
+            );
             p.map.insert(id, entry);
             created[i] = Some(id);
             touched.push(id);

@@ -37,6 +37,8 @@ pub(crate) struct Gates {
     pub max_gap: f64,
     /// [`GatingConfig::max_slack`](crate::filter::GatingConfig::max_slack), metres.
     pub max_slack: f64,
+    /// [`GatingConfig::max_support_gap`](crate::filter::GatingConfig::max_support_gap), metres.
+    pub max_support_gap: f64,
 }
 
 /// What one observation paired with in one particle.
@@ -240,7 +242,7 @@ mod tests {
     use nalgebra::Point2;
 
     fn gates() -> Gates {
-        Gates { matched: 9.21, new_line: 18.4, max_gap: 0.25, max_slack: 0.25 }
+        Gates { matched: 9.21, new_line: 18.4, max_gap: 0.25, max_slack: 0.25, max_support_gap: 0.5 }
     }
 
     fn observe(wall: [Point2<f64>; 2], pose: Pose2) -> LineObservation {
