@@ -109,7 +109,9 @@ impl Default for LogRunConfig {
             extraction: ExtractionConfig { min_length: 0.5, min_points: 5, ..ExtractionConfig::default() },
             slam: SlamConfig {
                 new_lines: NewLineConfig { min_length: 1.0 },
-                gating: GatingConfig { probability: 0.99, ..GatingConfig::default() },
+                // No cap on unseen support gaps: what the search saw (the cap came after it, for
+                // the simulated worlds' thin-wall doors, and is not yet searched on the logs).
+                gating: GatingConfig { probability: 0.99, max_support_gap: f64::INFINITY, ..GatingConfig::default() },
                 merge: MergeConfig { probability: 0.95, ..MergeConfig::default() },
                 recovery: RecoveryConfig { sigma: Some([0.2, 0.2, 20f64.to_radians()]), ..RecoveryConfig::default() },
                 ..SlamConfig::default()
@@ -185,7 +187,7 @@ impl LogRunConfig {
     /// A recorded log's `compensation` comes from its `PARAM`s.
     fn pipeline(&self, recorded: Option<SensorCompensation>) -> PipelineConfig {
         if let Some(compensation) = recorded {
-            let slam = SlamConfig { filter: self.slam.filter, ..SlamConfig::default() };
+            let slam = super::run::simulated_slam(self.slam.filter);
             compensation.pipeline(ExtractionConfig::default(), slam, true)
         } else {
             PipelineConfig {

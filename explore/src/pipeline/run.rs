@@ -191,6 +191,24 @@ const PARAM_RANGE_OFFSET_GAIN: &str = "smartrob_range_offset_gain";
 /// 1/gain = 20 updates (2 s at 10 Hz), slow enough that one update's clutter moves it little.
 pub const RANGE_OFFSET_GAIN: f64 = 0.05;
 
+/// The SLAM settings of a simulated run (and of its recorded log's replay): the defaults, with
+/// the EKF's drop rule on lines seen up to 4 times (not only once). Furniture and islands
+/// (small boxes, blob-shaped polygons) give segments fitted across a corner or a bend that are
+/// seen a few times before the beams passing them show them up: on 24 generated worlds
+/// (`mixed`, seeds 1–24, run seed 1) the rule for lines seen once left 97 such ghost segments
+/// in 19 of the runs, this one 3 in 3, with precision ≥ 0.989 (was ≥ 0.725). The particle
+/// filter keeps the rule for lines seen once (its per-particle maps lose the trap test's pose
+/// with the wider rule); the real-log defaults ([`LogRunConfig`](super::logrun::LogRunConfig))
+/// were searched with it too.
+#[must_use]
+pub fn simulated_slam(filter: FilterKind) -> SlamConfig {
+    let mut slam = SlamConfig { filter, ..SlamConfig::default() };
+    if filter != FilterKind::Particle {
+        slam.drop.max_observations = 4;
+    }
+    slam
+}
+
 impl RunConfig {
     /// Defaults with the given seed and filter: the `lms200` realism preset, which the SLAM side
     /// compensates as documented ([`SensorCompensation`]); `sim: SimConfig::preset(Realism::Ideal)`
@@ -202,7 +220,7 @@ impl RunConfig {
             max_time: 1200.0,
             sim: SimConfig::preset(Realism::Lms200),
             extraction: ExtractionConfig::default(),
-            slam: SlamConfig { filter, ..SlamConfig::default() },
+            slam: simulated_slam(filter),
             explorer: ExplorerConfig::default(),
             record: None,
             steps: None,
