@@ -73,8 +73,11 @@ pub struct ChainConfig {
     /// Largest angle between the two faces of a thin wall, radians (default 5°).
     pub max_parallel_angle: f64,
     /// Largest distance between the two faces of a thin wall whose ends are joined, metres
-    /// (default 0.25: the extractor's shortest segment; the end face of a thicker wall is long
-    /// enough to be extracted, and joins the faces at two corners).
+    /// (default 0.35: the extractor's shortest segment, 0.25 m, and a margin, since the
+    /// extracted part of an end face falls short of its corners; the end face of a thicker wall
+    /// is long enough to be extracted, and joins the faces at two corners. At 0.25, the 0.25 m
+    /// walls of generated floors kept their door jambs open: 2 of 24 generated worlds closed,
+    /// 6 at 0.35).
     pub max_wall_thickness: f64,
     /// Smallest distance between the two faces of a thin wall, metres (default 0.05: closer
     /// parallel segments are two estimates of one wall, not two faces).
@@ -110,7 +113,7 @@ impl Default for ChainConfig {
             min_corner_angle: 20f64.to_radians(),
             min_observations: 2,
             max_parallel_angle: 5f64.to_radians(),
-            max_wall_thickness: 0.25,
+            max_wall_thickness: 0.35,
             min_wall_thickness: 0.05,
             min_contour_segment: 0.45,
             thin_tip_tolerance: 0.3,
@@ -631,7 +634,8 @@ mod tests {
         let mut lines = vec![
             segment(0, (0.0, 0.0), (2.0, 0.0)),
             segment(1, (2.2, 0.0), (4.0, 0.0)),
-            segment(2, (0.0, 0.3), (2.0, 0.3)),
+            // Parallel, farther off than the thickest wall whose end face may go unextracted.
+            segment(2, (0.0, 0.5), (2.0, 0.5)),
         ];
         let chains = build_chains(&lines, &[], &ChainConfig::default());
         assert_eq!(chains.len(), 3);
