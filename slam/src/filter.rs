@@ -49,7 +49,7 @@ pub use report::{MapChange, ObservationOutcome, RejectReason, UpdateReport};
 pub(crate) use beams::BeamIndex;
 pub(crate) use estimator::{observation_model, Estimator, NotPositiveDefinite, ObservationModel, Pairing};
 pub(crate) use gating::{along_line_sigma, observation_is_valid};
-pub(crate) use maintenance::{grow_by_pieces, support_pieces, support_points};
+pub(crate) use maintenance::{grow_by_pieces, new_line_extent, support_pieces, support_points};
 
 use crate::association::chi2_quantile;
 use crate::chain::{build_chains, Chain};

@@ -67,16 +67,8 @@ impl EkfSlam {
         for (k, &i) in new.iter().enumerate() {
             let line = self.estimator.line(first_slot + k);
             let obs = &segments[i];
-            let extent =
-                support_pieces(&support[i], line, pose, self.config.gating.max_gap, self.config.gating.max_support_gap)
-                    .and_then(|pieces| pieces.into_iter().max_by(|a, b| a.length().total_cmp(&b.length())))
-                    .unwrap_or_else(|| {
-                        SegmentExtent::of_points(
-                            line,
-                            pose.transform_point(obs.endpoints[0]),
-                            pose.transform_point(obs.endpoints[1]),
-                        )
-                    });
+            let gating = &self.config.gating;
+            let extent = new_line_extent(&support[i], line, pose, obs, gating.max_gap, gating.max_support_gap);
             let id = LineId(self.next_id);
             self.next_id += 1;
             self.features.push(Feature {
@@ -391,6 +383,28 @@ pub(crate) fn support_pieces(
     }
     pieces.push(SegmentExtent { start, end: last });
     Some(pieces)
+}
+
+/// The extent of a new map line (map frame) from its observation seen at `pose`: the longest
+/// stretch its supporting points cover ([`support_pieces`]), or the observed segment where the
+/// points are not known.
+pub(crate) fn new_line_extent(
+    points_in_robot: &[Point2<f64>],
+    line: Line,
+    pose: Pose2,
+    obs: &LineObservation,
+    min_gap: f64,
+    max_cut: f64,
+) -> SegmentExtent {
+    support_pieces(points_in_robot, line, pose, min_gap, max_cut)
+        .and_then(|pieces| pieces.into_iter().max_by(|a, b| a.length().total_cmp(&b.length())))
+        .unwrap_or_else(|| {
+            SegmentExtent::of_points(
+                line,
+                pose.transform_point(obs.endpoints[0]),
+                pose.transform_point(obs.endpoints[1]),
+            )
+        })
 }
 
 /// `known` grown by the pieces that overlap it or leave at most `max_gap`, and by those next

@@ -7,7 +7,9 @@
 
 use super::map::{LineMap, MapEntry};
 use crate::features::LineObservation;
-use crate::filter::{grow_by_pieces, observation_model, support_pieces, BeamIndex, DropConfig, MergeConfig};
+use crate::filter::{
+    grow_by_pieces, new_line_extent, observation_model, support_pieces, BeamIndex, DropConfig, MergeConfig,
+};
 use crate::geometry::{wrap_angle, Line, Pose2, Segment};
 use crate::map::{flip_covariance, line_difference, LineId, SegmentExtent};
 use nalgebra::{Matrix2, Point2};
@@ -71,15 +73,7 @@ pub(crate) fn new_line(
 ) -> MapEntry {
     let (line, jac) = obs.line.to_parent(pose);
     let c = jac.wrt_line * obs.covariance * jac.wrt_line.transpose();
-    let extent = support_pieces(support, line, pose, max_gap, max_cut)
-        .and_then(|pieces| pieces.into_iter().max_by(|a, b| a.length().total_cmp(&b.length())))
-        .unwrap_or_else(|| {
-            SegmentExtent::of_points(
-                line,
-                pose.transform_point(obs.endpoints[0]),
-                pose.transform_point(obs.endpoints[1]),
-            )
-        });
+    let extent = new_line_extent(support, line, pose, obs, max_gap, max_cut);
     MapEntry::new(line, (c + c.transpose()) * 0.5, extent.endpoints(line), step)
 }
 
