@@ -657,7 +657,17 @@ fn fig6(record: &RunSteps, judge: Option<&mut GhostJudge>) -> String {
         ));
         let ix = 40.0 + main_w;
         c.open(Some("inset"), "inset", "");
-        c.text(ix, top - 6.0, 17.0, "start", "bold", &format!("detail: ghost line {id} ({wrong:.2} m off the truth)"));
+        // Title above the inset, what is wrong below it: one line of both would overrun the
+        // inset's 360 px at a projector's font size.
+        c.text(ix, top - 6.0, 17.0, "start", "bold", &format!("detail: ghost line {id}"));
+        c.text(
+            ix,
+            top + inset_w + 20.0,
+            14.0,
+            "start",
+            "normal",
+            &format!("{wrong:.2} m of its length off the true walls"),
+        );
         let inset = Panel::fit(imin, imax, [ix, top, inset_w, inset_w]);
         let layers = Layers { truth: true, chains: true, ghosts: true, labels: true, bands: true, ..Layers::default() };
         scene.draw(&mut c, &inset, layers, "clip6-inset");
