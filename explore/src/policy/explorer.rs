@@ -471,13 +471,8 @@ impl Explorer {
             // when it is ahead, also where it touches a front corner from the side (a thin
             // wall's tip in a door), which the clearances within the body's width miss.
             let direction = match scan.contact_ahead {
-                Some(ahead) => {
-                    if ahead {
-                        -1.0
-                    } else {
-                        1.0
-                    }
-                }
+                Some(true) => -1.0,
+                Some(false) => 1.0,
                 None if scan.rear_clearance < scan.front_clearance => 1.0,
                 None => -1.0,
             };
