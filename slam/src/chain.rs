@@ -8,6 +8,13 @@
 //!   [`ChainConfig::min_corner_angle`]) near an endpoint of both segments: within
 //!   [`ChainConfig::link_tolerance`] when an extracted corner linked them, within the tighter
 //!   [`ChainConfig::corner_tolerance`] on geometry alone. Both ends are joined.
+//! - **Shallow continuation**: lines at less than [`ChainConfig::min_corner_angle`] (where their
+//!   intersection is too uncertain to place a corner) whose ends lie within
+//!   [`ChainConfig::corner_tolerance`] of each other, each end within
+//!   [`ChainConfig::continuation_offset`] of the other's line, the segments running away from
+//!   each other: one contour bending slightly (a blunt vertex of a polygon, a wall seen as two
+//!   pieces), the short stretch between them too short to extract and too narrow to explore.
+//!   Both ends are joined.
 //! - **T-junction**: the intersection lies within [`ChainConfig::corner_tolerance`] of the end
 //!   and inside the other segment (between its ends), at the same least angle: a wall that ends
 //!   against the side of another (the faces of a dividing wall meeting the outer wall). Only
@@ -65,8 +72,14 @@ pub struct ChainConfig {
     pub corner_tolerance: f64,
     /// The same when an extracted corner linked the two lines, metres (default 0.6).
     pub link_tolerance: f64,
-    /// Smallest angle between two joined lines, radians (default 20°).
+    /// Smallest angle between two lines joined at their intersection, radians (default 10°; at
+    /// 20°, the 13–20° vertices of generated furniture and islands stayed open, their corners
+    /// being too short to extract). Below it, ends join as a shallow continuation.
     pub min_corner_angle: f64,
+    /// Largest distance of each end of a shallow continuation from the other's line, metres
+    /// (default 0.08: the ends at 10–20° vertices lie 0.02–0.06 m off, the side step of a jog
+    /// in a wall more than 0.1 m).
+    pub continuation_offset: f64,
     /// Lines with fewer observations are left out of chains (default 2: a line seen once is
     /// not yet a contour).
     pub min_observations: u32,
@@ -110,7 +123,8 @@ impl Default for ChainConfig {
         ChainConfig {
             corner_tolerance: 0.3,
             link_tolerance: 0.6,
-            min_corner_angle: 20f64.to_radians(),
+            min_corner_angle: 10f64.to_radians(),
+            continuation_offset: 0.08,
             min_observations: 2,
             max_parallel_angle: 5f64.to_radians(),
             max_wall_thickness: 0.35,
@@ -204,6 +218,9 @@ pub fn build_chains_with_sides(
                     for (ea, eb) in thin_wall_ends(la, lb, config).into_iter().flatten() {
                         joins.push(((a, ea), (b, eb)));
                     }
+                    if let Some((ea, eb)) = shallow_continuation(la, lb, config) {
+                        joins.push(((a, ea), (b, eb)));
+                    }
                 }
             }
         }
@@ -247,14 +264,12 @@ pub fn build_chains_with_sides(
             continue;
         }
         let mut open_ends = Vec::new();
-        let mut tips = 0;
         for &i in &members {
             for (end, joined) in neighbours[i].iter().enumerate() {
                 if joined.is_empty() && !against_side[i][end] {
                     let line = kept[i];
                     if sides.both_sides_near(line, end, config.thin_tip_tolerance) {
-                        tips += 1;
-                        continue;
+                        continue; // a closed thin-wall tip
                     }
                     let (point, other) = (line.segment[end], line.segment[1 - end]);
                     let outward =
@@ -267,7 +282,9 @@ pub fn build_chains_with_sides(
         chains.push(Chain {
             id: kept[members[0]].id.0,
             lines: order.into_iter().map(|i| kept[i].id).collect(),
-            closed: open_ends.is_empty() && (members.len() >= 3 || tips > 0),
+            // Every end joined: a cycle, a thin wall's tips, or the two faces of a piece of
+            // thick wall joined at both its jambs.
+            closed: open_ends.is_empty(),
             open_ends,
         });
     }
@@ -524,6 +541,30 @@ fn thin_wall_ends(a: &MapLine, b: &MapLine, config: &ChainConfig) -> [Option<(us
     best.map(|pair| pair.map(|(_, ends)| ends))
 }
 
+/// The ends of `a` and `b` that continue one contour at a shallow angle (module documentation).
+fn shallow_continuation(a: &MapLine, b: &MapLine, config: &ChainConfig) -> Option<(usize, usize)> {
+    if a.line.direction().dot(&b.line.direction()).abs() < config.min_corner_angle.cos() {
+        return None;
+    }
+    let mut best: Option<(f64, (usize, usize))> = None;
+    for ea in 0..2 {
+        for eb in 0..2 {
+            let (pa, pb) = (a.segment[ea], b.segment[eb]);
+            // The segments run away from each other from these ends.
+            let (ua, ub) = (a.segment[1 - ea] - pa, b.segment[1 - eb] - pb);
+            let gap = (pb - pa).norm();
+            if ua.dot(&ub) >= 0.0 || gap > config.corner_tolerance {
+                continue;
+            }
+            let off = a.line.signed_distance(pb).abs().max(b.line.signed_distance(pa).abs());
+            if off <= config.continuation_offset && best.is_none_or(|(d, _)| gap < d) {
+                best = Some((gap, (ea, eb)));
+            }
+        }
+    }
+    best.map(|(_, ends)| ends)
+}
+
 /// The end of the segment within `tolerance` of `corner` along the line (on either side).
 fn nearest_end(l: &MapLine, corner: Point2<f64>, tolerance: f64) -> Option<usize> {
     let extent = SegmentExtent::of_points(l.line, l.segment[0], l.segment[1]);
@@ -633,7 +674,9 @@ mod tests {
     fn parallel_and_collinear_segments_are_not_joined_and_rare_lines_are_left_out() {
         let mut lines = vec![
             segment(0, (0.0, 0.0), (2.0, 0.0)),
-            segment(1, (2.2, 0.0), (4.0, 0.0)),
+            // Collinear, a gap longer than the corner tolerance (a 0.2 m gap joins: see
+            // `blunt_vertex_joins_as_a_shallow_continuation`).
+            segment(1, (2.4, 0.0), (4.0, 0.0)),
             // Parallel, farther off than the thickest wall whose end face may go unextracted.
             segment(2, (0.0, 0.5), (2.0, 0.5)),
         ];
@@ -695,6 +738,50 @@ mod tests {
         assert_eq!(build_chains(&lines, &[], &config).len(), 2);
     }
 
+    /// A convex polygon with one blunt vertex turning by `turn_deg`, its two sides stopping
+    /// `short` before the vertex (as extracted segments stop short of a corner too blunt to fit).
+    fn polygon_with_blunt_vertex(turn_deg: f64, short: f64) -> Vec<MapLine> {
+        let turn = turn_deg.to_radians();
+        // Base 0-1 along x, vertex v at (2, 0) turning up by `turn`, then on to w.
+        let v = (2.0, 0.0);
+        let w = (v.0 + 2.0 * turn.cos(), v.1 + 2.0 * turn.sin());
+        let before = (v.0 - short, v.1);
+        let after = (v.0 + short * turn.cos(), v.1 + short * turn.sin());
+        vec![
+            segment(0, (0.1, 0.0), before),
+            segment(1, after, (w.0 - 0.1 * turn.cos(), w.1 - 0.1 * turn.sin())),
+            segment(2, (w.0 - 0.05, w.1 + 0.1), (0.1, 2.0)),
+            segment(3, (0.0, 1.9), (0.0, 0.1)),
+        ]
+    }
+
+    #[test]
+    fn blunt_vertex_joins_as_a_shallow_continuation() {
+        let config = ChainConfig::default();
+        for turn in [3.0, 8.0, 12.0, 15.0, 19.0] {
+            let chains = build_chains(&polygon_with_blunt_vertex(turn, 0.14), &[], &config);
+            assert!(chains.len() == 1 && chains[0].closed, "turn {turn}°: {chains:#?}");
+        }
+        // Sides stopping farther from the vertex than the corner tolerance stay open: something
+        // may be there.
+        for turn in [5.0, 15.0] {
+            let wide = build_chains(&polygon_with_blunt_vertex(turn, 0.35), &[], &config);
+            assert_eq!(wide[0].open_ends.len(), 2, "turn {turn}°: {wide:#?}");
+        }
+        // A jog: nearly parallel pieces whose ends are 0.15 m apart across the lines.
+        let jog = [segment(0, (0.0, 0.0), (-2.0, 0.0)), segment(1, (0.05, 0.15), (2.0, 0.15))];
+        let chains = build_chains(&jog, &[], &config);
+        assert_eq!(chains.iter().map(|c| c.open_ends.len()).sum::<usize>(), 4, "{chains:#?}");
+        // Two pieces overlapping (seen from the same side, running the same way) do not join.
+        let overlap = [segment(0, (0.0, 0.0), (2.0, 0.0)), segment(1, (0.1, 0.02), (2.1, 0.04))];
+        let chains = build_chains(&overlap, &[], &config);
+        assert_eq!(chains.iter().map(|c| c.open_ends.len()).sum::<usize>(), 4, "{chains:#?}");
+        // One wall seen as two collinear pieces, 0.2 m apart: joined.
+        let pieces = [segment(0, (0.0, 0.0), (2.0, 0.0)), segment(1, (2.2, 0.0), (4.0, 0.0))];
+        let chains = build_chains(&pieces, &[], &config);
+        assert!(chains.len() == 1 && chains[0].open_ends.len() == 2, "{chains:#?}");
+    }
+
     #[test]
     fn thin_wall_ends_need_parallel_faces_side_by_side_and_a_thin_gap() {
         let config = ChainConfig::default();
@@ -707,6 +794,8 @@ mod tests {
         // chain of two faces, once the corners elsewhere are known: here no end is left open).
         let piece = [segment(0, (0.0, 0.0), (0.0, 2.0)), segment(1, (0.15, 0.02), (0.15, 1.98))];
         assert_eq!(open(&piece), 0);
+        let chains = build_chains(&piece, &[], &config);
+        assert!(chains.len() == 1 && chains[0].closed, "a piece of wall is a closed contour: {chains:#?}");
         // Ends 0.5 m apart along the wall: not one wall end.
         let staggered = [segment(0, (0.0, 0.0), (0.0, 2.0)), segment(1, (0.2, 0.5), (0.2, 2.6))];
         assert_eq!(open(&staggered), 4);
