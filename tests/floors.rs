@@ -94,3 +94,35 @@ fn thin_offices_passes_its_thin_wall_doors_and_maps_no_segment_across_them() {
         );
     }
 }
+
+#[test]
+fn generated_floors_close_their_wall_pieces_blunt_corners_and_thin_wall_tips() {
+    // Generated `mixed` floors (`smartrob generate --kind mixed --seed N`), run seed 1. Seed 1
+    // once ended `no_reachable_open_ends` at an island's 17° vertex (too blunt for a corner at
+    // the old 20°), seed 5 at two pieces of thick wall between doors (their two faces joined at
+    // both jambs, yet not counted closed), seed 3 `stuck` with a thin wall's tip, seen end-on
+    // and so invisible to the scanners, against the body's front.
+    use smartrob_explore::{run_exploration, RunConfig};
+    use smartrob_sim::generate::{generate_world, GenerateConfig, WorldKind};
+    let mut failures = Vec::new();
+    for world_seed in [1, 3, 5] {
+        let (_, world) = generate_world(&GenerateConfig::new(WorldKind::Mixed, world_seed)).unwrap();
+        let run = run_exploration(&world, &RunConfig::new(1, FilterKind::Full), &mut |_, _| {}).unwrap();
+        let m = &verdict(&run).map;
+        let ate = verdict(&run).ate_rmse.unwrap_or(f64::INFINITY);
+        let line = format!(
+            "generated mixed {world_seed}: ended {}, precision {:.3}, recall {:.3}, ghosts {}, ATE {ate:.3} m",
+            run.ended, m.precision, m.recall, m.ghost_segments
+        );
+        println!("{line}");
+        if run.ended != EndReason::AllChainsClosed
+            || m.precision < 0.97
+            || m.recall < 0.95
+            || m.ghost_segments > 0
+            || ate > 0.05
+        {
+            failures.push(format!("{line}\n{}", wall_report(&run)));
+        }
+    }
+    assert!(failures.is_empty(), "generated floors below the floors:\n{}", failures.join("\n"));
+}

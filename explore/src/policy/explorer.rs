@@ -194,6 +194,15 @@ pub struct ExplorerConfig {
     pub caution_half_width: f64,
     /// ... speed, m/s (default 0.15).
     pub caution_speed: f64,
+    /// The controller also keeps clear of the map's segments within this distance of the robot
+    /// centre, m (default 1.0; 0 turns it off). A zero-thickness wall seen end-on returns no
+    /// beam, so a robot turning round a thin wall's tip, or passing a door beside it, does not
+    /// see the tip it is about to touch: every run of 200 generated floors that ended `stuck`
+    /// ended with a thin wall's tip against the body's front. The map has the wall from when
+    /// it was seen from the side.
+    pub map_obstacle_range: f64,
+    /// ... sampled this densely along each segment, m (default 0.05).
+    pub map_obstacle_spacing: f64,
     /// The goal near an open end lies this far beyond it, m (default 0.6) ...
     pub goal_beyond_end: f64,
     /// ... and any free cell within this of it will do, m (default 0.9).
@@ -269,6 +278,8 @@ impl Default for ExplorerConfig {
             caution_range: 1.2,
             caution_half_width: 0.9,
             caution_speed: 0.15,
+            map_obstacle_range: 1.0,
+            map_obstacle_spacing: 0.05,
             goal_beyond_end: 0.6,
             goal_radius: 0.9,
             tip_goal_distance: 0.8,
@@ -353,6 +364,8 @@ pub struct Explorer {
     sides: SideCoverage,
     /// Scratch buffer: this step's scan points in the map frame.
     points_in_map: Vec<Point2<f64>>,
+    /// Scratch buffer: this step's scan points and the nearby map segments' samples, robot frame.
+    points_for_control: Vec<Point2<f64>>,
     /// Wall following is turning away from an obstacle ahead (until the front is clear by the
     /// stop distance and the turn hysteresis).
     turning_away: bool,
@@ -379,6 +392,7 @@ impl Explorer {
             mode: Mode::FindWall,
             sides: SideCoverage::default(),
             points_in_map: Vec::new(),
+            points_for_control: Vec::new(),
             no_wait_until: f64::NEG_INFINITY,
             turning_away: false,
             grid: OccupancyGrid::empty(config.grid_resolution),
@@ -458,7 +472,8 @@ impl Explorer {
             return Twist::default();
         }
 
-        let scan = ScanView::new(points_in_robot, &c, self.body);
+        self.gather_control_points(pose, points_in_robot, map);
+        let scan = ScanView::new(&self.points_for_control, &c, self.body);
         if bumper && !matches!(self.mode, Mode::Backoff { .. }) {
             self.stats.bumps += 1;
             let resume = match std::mem::replace(&mut self.mode, Mode::FindWall) {
@@ -660,6 +675,37 @@ impl Explorer {
     fn set_aside(&mut self, point: Point2<f64>, reason: &str) {
         self.blacklist.push(point);
         self.stats.blacklisted.push(Blacklisted { point: [point.x, point.y], reason: reason.to_string() });
+    }
+
+    /// The points the controller keeps clear of: the scan's, and samples of the map segments
+    /// within [`ExplorerConfig::map_obstacle_range`] (robot frame).
+    fn gather_control_points(&mut self, pose: Pose2, points_in_robot: &[Point2<f64>], map: &MapSnapshot) {
+        let (range, spacing) = (self.config.map_obstacle_range, self.config.map_obstacle_spacing);
+        self.points_for_control.clear();
+        self.points_for_control.extend_from_slice(points_in_robot);
+        if range <= 0.0 || spacing <= 0.0 {
+            return;
+        }
+        let here = Point2::new(pose.x, pose.y);
+        let min_observations = map.chain_config.min_observations;
+        for line in map.lines.iter().filter(|l| l.observations >= min_observations) {
+            let segment = line.segment;
+            if segment.distance_to_point(here) > range {
+                continue;
+            }
+            // The part of the segment within range: around the point nearest the robot.
+            let (a, b) = (segment[0], segment[1]);
+            let length = (b - a).norm();
+            let Some(direction) = segment.direction() else { continue };
+            let nearest = (segment.closest_point(here) - a).dot(&direction);
+            let half = (range * range - (segment.closest_point(here) - here).norm_squared()).max(0.0).sqrt();
+            let (from, to) = ((nearest - half).max(0.0), (nearest + half).min(length));
+            let steps = ((to - from) / spacing).ceil().max(1.0) as usize;
+            for k in 0..=steps {
+                let s = from + (to - from) * k as f64 / steps as f64;
+                self.points_for_control.push(pose.inverse_transform_point(a + direction.into_inner() * s));
+            }
+        }
     }
 
     /// Records the sides of the map lines this scan saw (every step: a thin wall's far side may
@@ -911,8 +957,10 @@ impl ScanView {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::Vector2;
+    use nalgebra::{Matrix3, Vector2};
+    use smartrob_slam::chain::ChainConfig;
     use smartrob_slam::filter::{Slam, SlamConfig};
+    use smartrob_slam::Segment;
 
     /// A wall 0.5 m ahead of the robot, across its whole field of view.
     fn wall_ahead() -> Vec<Point2<f64>> {
@@ -943,6 +991,43 @@ mod tests {
         explorer.step(2.0, false, &points, &map);
         assert_eq!(explorer.mode_name(), "following", "then it resumes what it was doing");
         assert_eq!(explorer.stats().bumps, 1);
+    }
+
+    #[test]
+    fn a_thin_wall_seen_end_on_is_kept_clear_of_from_the_map() {
+        // A zero-thickness wall from a tip 0.2 m ahead of the front face, within the body's
+        // width, running away ahead-left: beams along it return nothing, so the scan is empty,
+        // but the map has the wall from when it was seen from the side.
+        let (tip, far) = (Point2::new(0.375, 0.15), Point2::new(0.375 + 1.0, 0.15 + 1.7));
+        let line = smartrob_slam::Line::through(tip, far).unwrap();
+        let along = |p: Point2<f64>| line.abscissa(p);
+        let segment = if along(tip) <= along(far) { Segment::new(tip, far) } else { Segment::new(far, tip) };
+        let wall = smartrob_slam::map::MapLine {
+            id: smartrob_slam::map::LineId(0),
+            line,
+            covariance: nalgebra::Matrix2::identity() * 1e-6,
+            segment,
+            observations: 40,
+        };
+        let map = MapSnapshot::new(Pose2::IDENTITY, Matrix3::zeros(), vec![wall], Vec::new(), ChainConfig::default());
+        let blind = ExplorerConfig { map_obstacle_range: 0.0, ..ExplorerConfig::default() };
+        let unaware = explorer(blind).step(0.0, false, &[], &map);
+        assert!(unaware.v >= 0.2, "with the scan alone it drives on towards the tip: {unaware:?}");
+        let mut aware = explorer(ExplorerConfig::default());
+        let twist = aware.step(0.0, false, &[], &map);
+        assert_eq!(aware.mode_name(), "following", "the wall from the map is joined: {twist:?}");
+        assert!(twist.v < 0.1, "it does not drive into the tip: {twist:?}");
+        // A segment beyond the range changes nothing.
+        let moved = |x: f64| Point2::new(x, 0.0);
+        let away = smartrob_slam::map::MapLine {
+            segment: Segment::new(moved(3.0), moved(3.0) + Vector2::new(0.0, 1.0)),
+            line: smartrob_slam::Line::through(moved(3.0), moved(3.0) + Vector2::new(0.0, 1.0)).unwrap(),
+            ..map.lines[0]
+        };
+        let far_map =
+            MapSnapshot::new(Pose2::IDENTITY, Matrix3::zeros(), vec![away], Vec::new(), ChainConfig::default());
+        let free = explorer(ExplorerConfig::default()).step(0.0, false, &[], &far_map);
+        assert_eq!(free, unaware, "a wall 3 m away does not enter the controller");
     }
 
     #[test]
