@@ -15,6 +15,11 @@
 //!   each other: one contour bending slightly (a blunt vertex of a polygon, a wall seen as two
 //!   pieces), the short stretch between them too short to extract and too narrow to explore.
 //!   Both ends are joined.
+//! - **Shallow overlap**: an end that nothing above joined, lying on another segment (within
+//!   [`ChainConfig::continuation_offset`] of it, farther than that inside its ends) whose line is less than
+//!   [`ChainConfig::min_corner_angle`] from its own: the same contour fitted twice across a
+//!   blunt vertex, the pieces overlapping instead of meeting. Only this end is joined, as at a
+//!   T-junction.
 //! - **T-junction**: the intersection lies within [`ChainConfig::corner_tolerance`] of the end
 //!   and inside the other segment (between its ends), at the same least angle: a wall that ends
 //!   against the side of another (the faces of a dividing wall meeting the outer wall). Only
@@ -200,6 +205,7 @@ pub fn build_chains_with_sides(
     // End-to-end joins (corners, thin-wall ends) and ends joined to the side of another segment.
     let mut joins: Vec<(End, End)> = Vec::new();
     let mut tees: Vec<(End, usize)> = Vec::new();
+    let mut overlaps: Vec<(End, usize)> = Vec::new();
     let sin_min = config.min_corner_angle.sin();
     let reach = config.link_tolerance.max(config.corner_tolerance).max(config.max_wall_thickness);
     for a in 0..n {
@@ -221,10 +227,17 @@ pub fn build_chains_with_sides(
                     if let Some((ea, eb)) = shallow_continuation(la, lb, config) {
                         joins.push(((a, ea), (b, eb)));
                     }
+                    for (end, of_first) in shallow_overlaps(la, lb, config) {
+                        overlaps.push(if of_first { ((a, end), b) } else { ((b, end), a) });
+                    }
                 }
             }
         }
     }
+
+    // A shallow overlap counts only for an end that nothing else joined.
+    let joined: BTreeSet<End> = joins.iter().flat_map(|&(x, y)| [x, y]).chain(tees.iter().map(|&(e, _)| e)).collect();
+    tees.extend(overlaps.into_iter().filter(|(end, _)| !joined.contains(end)));
 
     // Components by union-find.
     let mut parent: Vec<usize> = (0..n).collect();
@@ -565,6 +578,30 @@ fn shallow_continuation(a: &MapLine, b: &MapLine, config: &ChainConfig) -> Optio
     best.map(|(_, ends)| ends)
 }
 
+/// The ends of `a` (`true`) or `b` (`false`) that lie on the other segment at a shallow angle
+/// (module documentation): within [`ChainConfig::continuation_offset`] of it and farther than
+/// that inside its ends, the lines less than [`ChainConfig::min_corner_angle`] apart.
+fn shallow_overlaps(a: &MapLine, b: &MapLine, config: &ChainConfig) -> Vec<(usize, bool)> {
+    if a.line.direction().dot(&b.line.direction()).abs() < config.min_corner_angle.cos() {
+        return Vec::new();
+    }
+    let mut found = Vec::new();
+    for (this, other, of_first) in [(a, b, true), (b, a, false)] {
+        for end in 0..2 {
+            let p = this.segment[end];
+            // Well inside the other (more than the offset from its ends): two estimates of one
+            // wall ending together are not one contour's overlapping pieces.
+            let extent = SegmentExtent::of_points(other.line, other.segment[0], other.segment[1]);
+            let s = other.line.abscissa(p);
+            let within = s > extent.start + config.continuation_offset && s < extent.end - config.continuation_offset;
+            if within && other.line.signed_distance(p).abs() <= config.continuation_offset {
+                found.push((end, of_first));
+            }
+        }
+    }
+    found
+}
+
 /// The end of the segment within `tolerance` of `corner` along the line (on either side).
 fn nearest_end(l: &MapLine, corner: Point2<f64>, tolerance: f64) -> Option<usize> {
     let extent = SegmentExtent::of_points(l.line, l.segment[0], l.segment[1]);
@@ -772,10 +809,20 @@ mod tests {
         let jog = [segment(0, (0.0, 0.0), (-2.0, 0.0)), segment(1, (0.05, 0.15), (2.0, 0.15))];
         let chains = build_chains(&jog, &[], &config);
         assert_eq!(chains.iter().map(|c| c.open_ends.len()).sum::<usize>(), 4, "{chains:#?}");
-        // Two pieces overlapping (seen from the same side, running the same way) do not join.
+        // Two estimates of one wall, shifted along it: one piece of contour with its two ends
+        // open; ending together, not joined (each end stays open).
         let overlap = [segment(0, (0.0, 0.0), (2.0, 0.0)), segment(1, (0.1, 0.02), (2.1, 0.04))];
         let chains = build_chains(&overlap, &[], &config);
+        assert!(chains.len() == 1 && chains[0].open_ends.len() == 2, "{chains:#?}");
+        let together = [segment(0, (0.0, 0.0), (2.0, 0.0)), segment(1, (0.0, 0.02), (2.0, 0.04))];
+        let chains = build_chains(&together, &[], &config);
         assert_eq!(chains.iter().map(|c| c.open_ends.len()).sum::<usize>(), 4, "{chains:#?}");
+        // Pieces fitted across a blunt vertex overlap instead of meeting: joined where each
+        // lies on the other.
+        for turn in [3.0, 8.0] {
+            let chains = build_chains(&polygon_with_blunt_vertex(turn, -0.12), &[], &config);
+            assert!(chains.len() == 1 && chains[0].closed, "overlap at {turn}°: {chains:#?}");
+        }
         // One wall seen as two collinear pieces, 0.2 m apart: joined.
         let pieces = [segment(0, (0.0, 0.0), (2.0, 0.0)), segment(1, (2.2, 0.0), (4.0, 0.0))];
         let chains = build_chains(&pieces, &[], &config);
