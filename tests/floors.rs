@@ -18,25 +18,32 @@ fn wall_report(run: &RunResult) -> String {
     s
 }
 
+/// One line of the run's figures against the floors of issue 4 (all chains closed, precision
+/// ≥ 0.97, recall ≥ 0.95, no ghost, ATE ≤ 0.05 m), and whether it meets them all.
+fn against_floors(label: &str, run: &RunResult) -> (String, bool) {
+    let m = &verdict(run).map;
+    let ate = verdict(run).ate_rmse.unwrap_or(f64::INFINITY);
+    let line = format!(
+        "{label}: ended {}, precision {:.3} (≥ 0.97), recall {:.3} (≥ 0.95), ghosts {} (0), ATE RMSE {ate:.3} m (≤ 0.05 m)",
+        run.ended, m.precision, m.recall, m.ghost_segments
+    );
+    let met = run.ended == EndReason::AllChainsClosed
+        && m.precision >= 0.97
+        && m.recall >= 0.95
+        && m.ghost_segments == 0
+        && ate <= 0.05;
+    (line, met)
+}
+
 #[test]
 fn full_ekf_explores_and_closes_every_bundled_world() {
     let mut failures = Vec::new();
     for name in WORLDS {
         for seed in SEEDS {
             let run = explore(name, seed, FilterKind::Full);
-            let m = &verdict(&run).map;
-            let ate = verdict(&run).ate_rmse.unwrap_or(f64::INFINITY);
-            let line = format!(
-                "{name} seed {seed}: ended {}, precision {:.3} (≥ 0.97), recall {:.3} (≥ 0.95), ghosts {} (0), ATE RMSE {ate:.3} m (≤ 0.05 m)",
-                run.ended, m.precision, m.recall, m.ghost_segments
-            );
+            let (line, met) = against_floors(&format!("{name} seed {seed}"), &run);
             println!("{line}");
-            if run.ended != EndReason::AllChainsClosed
-                || m.precision < 0.97
-                || m.recall < 0.95
-                || m.ghost_segments > 0
-                || ate > 0.05
-            {
+            if !met {
                 failures.push(format!("{line}\n{}", wall_report(&run)));
             }
         }
@@ -108,19 +115,9 @@ fn generated_floors_close_their_wall_pieces_blunt_corners_and_thin_wall_tips() {
     for world_seed in [1, 3, 5] {
         let (_, world) = generate_world(&GenerateConfig::new(WorldKind::Mixed, world_seed)).unwrap();
         let run = run_exploration(&world, &RunConfig::new(1, FilterKind::Full), &mut |_, _| {}).unwrap();
-        let m = &verdict(&run).map;
-        let ate = verdict(&run).ate_rmse.unwrap_or(f64::INFINITY);
-        let line = format!(
-            "generated mixed {world_seed}: ended {}, precision {:.3}, recall {:.3}, ghosts {}, ATE {ate:.3} m",
-            run.ended, m.precision, m.recall, m.ghost_segments
-        );
+        let (line, met) = against_floors(&format!("generated mixed {world_seed}"), &run);
         println!("{line}");
-        if run.ended != EndReason::AllChainsClosed
-            || m.precision < 0.97
-            || m.recall < 0.95
-            || m.ghost_segments > 0
-            || ate > 0.05
-        {
+        if !met {
             failures.push(format!("{line}\n{}", wall_report(&run)));
         }
     }

@@ -690,16 +690,17 @@ impl Explorer {
         let min_observations = map.chain_config.min_observations;
         for line in map.lines.iter().filter(|l| l.observations >= min_observations) {
             let segment = line.segment;
-            if segment.distance_to_point(here) > range {
+            let closest = segment.closest_point(here);
+            let offset = here - closest;
+            if offset.norm() > range {
                 continue;
             }
             // The part of the segment within range: around the point nearest the robot.
-            let (a, b) = (segment[0], segment[1]);
-            let length = (b - a).norm();
             let Some(direction) = segment.direction() else { continue };
-            let nearest = (segment.closest_point(here) - a).dot(&direction);
-            let half = (range * range - (segment.closest_point(here) - here).norm_squared()).max(0.0).sqrt();
-            let (from, to) = ((nearest - half).max(0.0), (nearest + half).min(length));
+            let a = segment[0];
+            let nearest = (closest - a).dot(&direction);
+            let half = (range * range - offset.norm_squared()).max(0.0).sqrt();
+            let (from, to) = ((nearest - half).max(0.0), (nearest + half).min(segment.length()));
             let steps = ((to - from) / spacing).ceil().max(1.0) as usize;
             for k in 0..=steps {
                 let s = from + (to - from) * k as f64 / steps as f64;
