@@ -208,13 +208,14 @@ impl Pipeline {
         self.steps.is_some()
     }
 
-    /// Replaces the last step's chains in the per-step record with `chains` (the explorer's).
+    /// Builds the last step's chains in the per-step record with the explorer's side coverage
+    /// (the chains the explorer sees) instead of from the map lines alone.
     ///
     /// # Errors
     /// Writing the per-step record failed.
-    pub fn note_chains(&mut self, chains: &[smartrob_slam::chain::Chain]) -> Result<(), OutputError> {
+    pub fn note_sides(&mut self, sides: &smartrob_slam::chain::SideCoverage) -> Result<(), OutputError> {
         match &mut self.steps {
-            Some(steps) => steps.note_chains(chains),
+            Some(steps) => steps.note_sides(sides),
             None => Ok(()),
         }
     }

@@ -5,7 +5,10 @@
 //! thread only copies what it needs (the maps, the extraction, the report, at snapshot steps
 //! the joint state covariance, the particle cloud where there is one); turning that into
 //! records (rounding, map differences, chains, correlations, particle decimation), serialising
-//! and compressing run on a worker thread, so that recording costs the run little wall time.
+//! and compressing run on a worker thread, so that recording costs the run little wall time. A
+//! step's chains are built once, on the worker: with the explorer's side coverage when the
+//! explorer sends it after the update ([`StepRecorder::note_sides`]), from the map alone
+//! otherwise (a log run).
 //! Entry point: [`StepRecorder`].
 
 use crate::output::steps::{
@@ -15,7 +18,7 @@ use crate::output::steps::{
 use crate::output::OutputError;
 use crate::pipeline::process::FrameTruth;
 use nalgebra::{DMatrix, Matrix2, Matrix3, Point2, Vector3};
-use smartrob_slam::chain::{build_chains, Chain, ChainConfig};
+use smartrob_slam::chain::{build_chains_with_sides, Chain, ChainConfig, SideCoverage};
 use smartrob_slam::features::Extraction;
 use smartrob_slam::filter::{RejectReason, Slam, UpdateReport};
 use smartrob_slam::map::{LineId, MapLine};
@@ -44,9 +47,9 @@ enum Message {
     Step(Box<RawStep>),
     /// The explorer's state after the last update.
     Explorer(String, Option<Point2<f64>>),
-    /// The explorer's chains after the last update (they know which sides of thin walls the
-    /// scans have seen), in place of the chains built from the map lines alone.
-    Chains(Vec<StepChain>),
+    /// The explorer's side coverage after the last update (which sides of thin walls the scans
+    /// have seen): the last step's chains are built with it, as the explorer builds its own.
+    Sides(Box<SideCoverage>),
     /// The joint state covariance at the end of the run, for the last step's snapshot.
     Final(Box<DMatrix<f64>>),
 }
@@ -189,8 +192,8 @@ impl StepRecorder {
                     snapshot_every,
                     pending: None,
                     previous_chains: Vec::new(),
-                    chains_before_pending: Vec::new(),
                     last_lines: Vec::new(),
+                    last_links: Vec::new(),
                     last_state: None,
                 };
                 worker.run(&receiver)
@@ -240,12 +243,13 @@ impl StepRecorder {
         self.send(Message::Explorer(mode.to_string(), goal))
     }
 
-    /// Replaces the last step's chains with the explorer's (the chains of `map.json`).
+    /// Builds the last step's chains with the explorer's side coverage after the update (the
+    /// chains the explorer sees, like those of `map.json`) instead of from the map lines alone.
     ///
     /// # Errors
     /// The worker stopped on an I/O error.
-    pub fn note_chains(&mut self, chains: &[Chain]) -> Result<(), OutputError> {
-        self.send(Message::Chains(step_chains(chains)))
+    pub fn note_sides(&mut self, sides: &SideCoverage) -> Result<(), OutputError> {
+        self.send(Message::Sides(Box::new(sides.clone())))
     }
 
     /// Records one update: `before` is the map before it, `slam` the filter after it.
@@ -296,18 +300,21 @@ struct Worker {
     writer: StepsWriter,
     chain: ChainConfig,
     snapshot_every: usize,
+    /// The last step's record, its chains not built yet.
     pending: Option<StepRecord>,
+    /// The chains of the last step whose chains were built.
     previous_chains: Vec<StepChain>,
-    /// The chains of the step before the pending one (what the pending step's chains are
-    /// compared with when the explorer replaces them).
-    chains_before_pending: Vec<StepChain>,
+    /// The map lines and corner links after the last update (the pending step's).
     last_lines: Vec<MapLine>,
+    last_links: Vec<(LineId, LineId)>,
     last_state: Option<DMatrix<f64>>,
 }
 
 impl Worker {
     fn run(mut self, receiver: &Receiver<Vec<Message>>) -> Result<(), OutputError> {
         let mut step = 0;
+        // The pending record, and whether its chains are built.
+        let mut chains_built = false;
         for message in receiver.iter().flatten() {
             match message {
                 Message::Explorer(mode, goal) => {
@@ -315,28 +322,35 @@ impl Worker {
                         record.explorer = Some(StepExplorer { mode: mode_key(&mode), goal: goal.map(point) });
                     }
                 }
-                Message::Chains(chains) => {
-                    if let Some(record) = &mut self.pending {
-                        let changed = record.step == 0 || chains != self.chains_before_pending;
-                        record.chains = changed.then(|| chains.clone());
-                        if let Some(snapshot) = &mut record.snapshot {
-                            snapshot.chains.clone_from(&chains);
+                Message::Sides(sides) => {
+                    if !chains_built {
+                        if let Some(mut record) = self.pending.take() {
+                            self.build_chains(&mut record, &sides);
+                            chains_built = true;
+                            self.pending = Some(record);
                         }
-                        self.previous_chains = chains;
                     }
                 }
                 Message::Step(raw) => {
-                    if let Some(record) = self.pending.take() {
+                    if let Some(mut record) = self.pending.take() {
+                        if !chains_built {
+                            self.build_chains(&mut record, &SideCoverage::default());
+                        }
                         self.writer.write_step(&record)?;
                     }
                     self.pending = Some(self.record(step, &raw));
+                    chains_built = false;
                     self.last_lines = raw.after;
+                    self.last_links = raw.links;
                     step += 1;
                 }
                 Message::Final(state) => self.last_state = Some(*state),
             }
         }
         if let Some(mut record) = self.pending.take() {
+            if !chains_built {
+                self.build_chains(&mut record, &SideCoverage::default());
+            }
             if record.snapshot.is_none() {
                 let state = self.last_state.as_ref();
                 record.snapshot = Some(snapshot(&self.last_lines, &self.previous_chains, state));
@@ -347,8 +361,20 @@ impl Worker {
         Ok(())
     }
 
+    /// Builds the chains of the pending `record` (the map after its update, with `sides`):
+    /// written when they differ from the previous step's, and into its snapshot.
+    fn build_chains(&mut self, record: &mut StepRecord, sides: &SideCoverage) {
+        let chains = step_chains(&build_chains_with_sides(&self.last_lines, &self.last_links, sides, &self.chain));
+        let changed = record.step == 0 || chains != self.previous_chains;
+        record.chains = changed.then(|| chains.clone());
+        if let Some(snapshot) = &mut record.snapshot {
+            snapshot.chains.clone_from(&chains);
+        }
+        self.previous_chains = chains;
+    }
+
     fn record(&mut self, step: usize, raw: &RawStep) -> StepRecord {
-        let RawStep { t, pose, cov, before, after, links, extraction, report, known, state, particles } = raw;
+        let RawStep { t, pose, cov, before, after, extraction, report, known, state, particles, .. } = raw;
         let (pose, cov, known) = (*pose, *cov, *known);
         // Map changes: the two maps by id (both sorted by id).
         let mut changes = Vec::new();
@@ -417,10 +443,9 @@ impl Worker {
             .zip(&extraction.point_segment)
             .map(|(p, s)| (round3(p.x), round3(p.y), s.map_or(-1, |s| s as i32)))
             .collect();
-        let chains = step_chains(&build_chains(after, links, &self.chain));
-        let changed = step == 0 || chains != self.previous_chains;
-        let snapshot = (step % self.snapshot_every == 0).then(|| snapshot(after, &chains, state.as_ref()));
-        let record = StepRecord {
+        // Chains are filled in by `build_chains` once the explorer's side coverage is known.
+        let snapshot = (step % self.snapshot_every == 0).then(|| snapshot(after, &[], state.as_ref()));
+        StepRecord {
             step,
             t: round4(*t),
             pose: pose3(pose),
@@ -443,14 +468,12 @@ impl Worker {
             segments,
             associations,
             changes,
-            chains: changed.then(|| chains.clone()),
+            chains: None,
             explorer: None,
             movers: None,
             particles: (!particles.is_empty()).then(|| decimate_particles(particles)),
             snapshot,
-        };
-        self.chains_before_pending = std::mem::replace(&mut self.previous_chains, chains);
-        record
+        }
     }
 }
 

@@ -354,8 +354,9 @@ pub fn run_exploration(
         let twist = explorer.step(t, frame.bumper, &pipeline.extraction().points, &snapshot);
         pipeline.note_explorer(explorer.mode_name(), explorer.goal())?;
         if pipeline.records_steps() {
-            // The record's chains are the explorer's, like map.json's.
-            pipeline.note_chains(&explorer.chains(&snapshot))?;
+            // The record's chains are the explorer's, like map.json's (built on the recorder's
+            // thread with the explorer's side coverage).
+            pipeline.note_sides(explorer.side_coverage())?;
         }
         progress(t, explorer.mode_name());
         if let Some(reason) = explorer.ended() {
