@@ -800,6 +800,8 @@ impl LaserModel {
         mixed.sort_unstable_by_key(|m| m.0);
         let mut next_mixed = 0;
         let k = if cfg.sigma_range > 0.0 { cfg.noise_bound / cfg.sigma_range } else { 0.0 };
+        // The incidence cut-off as a cosine, once per scan rather than once per beam.
+        let cos_max_incidence = cfg.incidence.map(|inc| inc.max_angle.cos());
         let ranges = (0..n)
             .map(|i| {
                 let (mut r, mut hit) = (hits.range[i], hits.hit[i]);
@@ -820,9 +822,9 @@ impl LaserModel {
                     }
                 }
                 let mut sigma = cfg.sigma_range;
-                if let Some(inc) = cfg.incidence {
+                if let Some(cos_max) = cos_max_incidence {
                     let cos = if is_mixed { 1.0 } else { hits.cos_incidence.get(i).copied().unwrap_or(1.0) };
-                    if cos < inc.max_angle.cos() {
+                    if cos < cos_max {
                         return None;
                     }
                     let tan2 = (1.0 - cos * cos).max(0.0) / (cos * cos);
