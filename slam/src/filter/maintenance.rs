@@ -329,7 +329,14 @@ fn segments_near(a: Segment, b: Segment, reach: f64) -> bool {
 /// The scan points supporting each extracted segment (robot frame), from
 /// [`Extraction::point_segment`]; empty lists when the extraction did not label its points.
 pub(crate) fn support_points(extraction: &Extraction) -> Vec<Vec<Point2<f64>>> {
-    let mut support = vec![Vec::new(); extraction.segments.len()];
+    // Count first so that each list is allocated once at its final size.
+    let mut counts = vec![0usize; extraction.segments.len()];
+    for label in extraction.point_segment.iter().take(extraction.points.len()).flatten() {
+        if let Some(count) = counts.get_mut(*label) {
+            *count += 1;
+        }
+    }
+    let mut support: Vec<Vec<Point2<f64>>> = counts.into_iter().map(Vec::with_capacity).collect();
     for (p, label) in extraction.points.iter().zip(&extraction.point_segment) {
         if let Some(list) = label.and_then(|i| support.get_mut(i)) {
             list.push(*p);
