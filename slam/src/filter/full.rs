@@ -87,7 +87,15 @@ impl FullEkf {
         let s = (&s + s.transpose()) * 0.5;
         let chol = s.cholesky().ok_or(NotPositiveDefinite)?;
         // L⁻¹ is only d×d: V = U L⁻ᵀ is then one matrix product instead of N triangular solves.
-        let l_inv = chol.l().solve_lower_triangular(&DMatrix::identity(d, d)).ok_or(NotPositiveDefinite)?;
+        let l = chol.l();
+        // Column j of L⁻¹ is zero above row j: solve L₍ⱼ..,ⱼ..₎ x = eⱼ for its lower part only. The
+        // rows above add exact zeros in a solve of the whole column, so the bits are the same.
+        let mut l_inv = DMatrix::<f64>::identity(d, d);
+        for j in 0..d {
+            if !l.view_range(j.., j..).solve_lower_triangular_mut(&mut l_inv.view_range_mut(j.., j..j + 1)) {
+                return Err(NotPositiveDefinite);
+            }
+        }
         let mut v = DMatrix::<f64>::zeros(n, d);
         v.gemm(1.0, &u, &l_inv.transpose(), 0.0);
         let w = &l_inv * nu;
