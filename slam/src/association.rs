@@ -81,6 +81,7 @@ pub fn jcbb(
     for i in (0..m).rev() {
         remaining[i] = remaining[i + 1] + usize::from(!candidates[i].is_empty());
     }
+    let most_pairings = remaining[0];
     let mut search = Search {
         candidates,
         gate,
@@ -91,7 +92,7 @@ pub fn jcbb(
         best_nis: 0.0,
         nodes: 0,
         budget: node_budget.max(1),
-        joint: IncrementalJoint::new(covariance),
+        joint: IncrementalJoint::with_capacity(covariance, most_pairings),
     };
     search.descend(0, 0, 0.0);
     JcbbResult {
@@ -134,6 +135,7 @@ struct IncrementalJoint<'a> {
 }
 
 impl<'a> IncrementalJoint<'a> {
+    #[cfg(test)]
     fn new(covariance: &'a dyn JointCovariance) -> Self {
         IncrementalJoint {
             covariance,
@@ -142,6 +144,19 @@ impl<'a> IncrementalJoint<'a> {
             l: Vec::new(),
             w: Vec::new(),
             x: Vec::new(),
+        }
+    }
+
+    /// Room for `pairings` pairings, so that a search never grows the buffers.
+    fn with_capacity(covariance: &'a dyn JointCovariance, pairings: usize) -> Self {
+        let rows = 2 * pairings;
+        IncrementalJoint {
+            covariance,
+            p_rr: covariance.pose_covariance(),
+            chosen: Vec::with_capacity(pairings),
+            l: Vec::with_capacity(rows * (rows + 1) / 2),
+            w: Vec::with_capacity(rows),
+            x: Vec::with_capacity(rows),
         }
     }
 
