@@ -346,7 +346,8 @@ impl EkfSlam {
     pub fn update(&mut self, extraction: &Extraction) -> UpdateReport {
         self.step += 1;
         let segments = &extraction.segments;
-        let mut report = UpdateReport {
+        // Built again (not cloned) for a retry, which few updates need.
+        let fresh_report = || UpdateReport {
             observations: (0..segments.len())
                 .map(|index| ObservationOutcome {
                     index,
@@ -360,11 +361,11 @@ impl EkfSlam {
                 .collect(),
             ..UpdateReport::default()
         };
+        let mut report = fresh_report();
         // The lines before the update, to report those that changed (MapChange::Updated).
         let before: Vec<MapLine> = self.lines();
 
         // 1. Gating and 2. association.
-        let blank = report.clone();
         let (mut candidates, mut choice) = self.associate(segments, &mut report);
         // Recovery from an odometry failure (a collision, wheel slip): when most observations
         // fail against a map that should explain them, retry with the pose covariance inflated
@@ -380,7 +381,7 @@ impl EkfSlam {
                     sigma[2] * sigma[2],
                 ));
                 self.estimator.predict(Pose2::IDENTITY, &q);
-                let mut retry_report = blank;
+                let mut retry_report = fresh_report();
                 let (retry_candidates, retry_choice) = self.associate(segments, &mut retry_report);
                 let retry_paired = retry_choice.iter().flatten().count();
                 if retry_paired >= self.config.recovery.min_observations && retry_paired >= 2 * paired.max(1) {
