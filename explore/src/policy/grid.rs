@@ -201,6 +201,11 @@ impl OccupancyGrid {
 
     /// Marks the cells from `a` to `b` (Bresenham, integer steps of the cell index) as passed
     /// through. Both ends lie in the grid, so every cell between them does.
+    ///
+    /// The two-test form (err += dy on a step in x, err += dx on a step in y) steps the major
+    /// axis on every cell: 2·err stays ≥ dy when |dx| ≥ |dy| and ≤ dx when |dy| ≥ |dx|. So the
+    /// line has exactly max(|dx|, |dy|) steps, each one major step and, where the test says so,
+    /// one minor step: the same cells as the general loop, with one test per cell.
     fn trace(&mut self, a: (i32, i32), b: (i32, i32)) {
         let w = self.width as isize;
         let dx = (b.0 - a.0).abs();
@@ -208,26 +213,39 @@ impl OccupancyGrid {
         let step_x: isize = if a.0 < b.0 { 1 } else { -1 };
         let step_y: isize = if a.1 < b.1 { w } else { -w };
         let mut i = a.1 as isize * w + a.0 as isize;
-        let last = b.1 as isize * w + b.0 as isize;
         let mut err = dx + dy;
-        let (log_odds, seen) = (&mut self.log_odds, &mut self.seen);
-        loop {
-            let k = i as usize;
+        // Both buffers cover the grid: one bounds check per cell serves the two.
+        let log_odds = &mut self.log_odds[..];
+        let seen = &mut self.seen[..log_odds.len()];
+        let mut pass = |k: isize| {
+            let k = k as usize;
             log_odds[k] = (log_odds[k] + MISS).max(-LIMIT);
             seen[k] = true;
-            if i == last {
-                break;
-            }
-            let e2 = 2 * err;
-            if e2 >= dy {
+        };
+        if dx >= -dy {
+            for _ in 0..dx {
+                pass(i);
+                let e2 = 2 * err;
                 err += dy;
                 i += step_x;
+                if e2 <= dx {
+                    err += dx;
+                    i += step_y;
+                }
             }
-            if e2 <= dx {
+        } else {
+            for _ in 0..-dy {
+                pass(i);
+                let e2 = 2 * err;
+                if e2 >= dy {
+                    err += dy;
+                    i += step_x;
+                }
                 err += dx;
                 i += step_y;
             }
         }
+        pass(i);
     }
 
     /// True when the cell and every cell within `radius` cells of it (a square) were seen free.
@@ -374,6 +392,48 @@ impl OccupancyGrid {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The general two-test Bresenham loop (Zingl 2012), stopping at the end cell.
+    fn bresenham_cells(a: (i32, i32), b: (i32, i32)) -> Vec<(i32, i32)> {
+        let (dx, dy) = ((b.0 - a.0).abs(), -(b.1 - a.1).abs());
+        let (sx, sy) = (if a.0 < b.0 { 1 } else { -1 }, if a.1 < b.1 { 1 } else { -1 });
+        let (mut c, mut err, mut cells) = (a, dx + dy, Vec::new());
+        loop {
+            cells.push(c);
+            if c == b {
+                return cells;
+            }
+            let e2 = 2 * err;
+            if e2 >= dy {
+                err += dy;
+                c.0 += sx;
+            }
+            if e2 <= dx {
+                err += dx;
+                c.1 += sy;
+            }
+        }
+    }
+
+    /// `trace` (one test per cell) passes through the cells of the general loop, once each,
+    /// for every end cell within 40 cells of the start.
+    #[test]
+    fn trace_passes_the_cells_of_the_general_bresenham_loop() {
+        let start = (40, 40);
+        for x in 0..=80 {
+            for y in 0..=80 {
+                let mut grid = OccupancyGrid::new(Point2::new(0.0, 0.0), Point2::new(8.1, 8.1), 0.1);
+                grid.trace(start, (x, y));
+                let mut expected = vec![0i16; grid.log_odds.len()];
+                for c in bresenham_cells(start, (x, y)) {
+                    expected[c.1 as usize * grid.width + c.0 as usize] += MISS;
+                }
+                assert_eq!(grid.log_odds, expected, "line from {start:?} to {:?}", (x, y));
+                let seen: Vec<bool> = expected.iter().map(|&v| v != 0).collect();
+                assert_eq!(grid.seen, seen, "line from {start:?} to {:?}", (x, y));
+            }
+        }
+    }
 
     /// A 6 m × 4 m room with a 1 m thick wall across the middle that leaves a 1.5 m gap at the top.
     fn room_scan_grid() -> OccupancyGrid {
