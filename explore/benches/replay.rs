@@ -135,7 +135,7 @@ fn eval(tab: &Tab, js: &str) -> serde_json::Value {
 
 /// The page's frame count and clock (ms).
 fn frames(tab: &Tab) -> (f64, f64) {
-    let v = eval(&tab, "JSON.stringify([window.smartrob.frames, performance.now()])");
+    let v = eval(tab, "JSON.stringify([window.smartrob.frames, performance.now()])");
     let pair: Vec<f64> = serde_json::from_str(v.as_str().unwrap_or("[]")).unwrap_or_default();
     (pair.first().copied().unwrap_or(f64::NAN), pair.get(1).copied().unwrap_or(f64::NAN))
 }
