@@ -257,7 +257,8 @@ pub struct RelationsArgs {
     odometry: bool,
 }
 
-fn progress_bar(quiet: bool, len: u64, template: &str) -> ProgressBar {
+/// A progress bar on stderr (hidden with `--quiet`); a spinner when `len` is 0.
+pub(crate) fn progress_bar(quiet: bool, len: u64, template: &str) -> ProgressBar {
     if quiet {
         return ProgressBar::hidden();
     }

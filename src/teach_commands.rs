@@ -3,6 +3,7 @@
 //! (every filter on the same world and seed, and their side-by-side replay) and `gallery` (the
 //! README's teaching gallery in `docs/gallery/`), one function each, with their arguments.
 
+use crate::run_commands::progress_bar;
 use anyhow::{bail, Context, Result};
 use smartrob_explore::output::figures::record::RunSteps;
 use smartrob_explore::output::figures::{write_figures, FigureOptions, Raster};
@@ -66,6 +67,9 @@ pub struct CompareArgs {
     /// Also write each run's figures (SVG and PNG) into RUN/figures.
     #[arg(long)]
     figures: bool,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
 }
 
 /// `smartrob gallery`.
@@ -82,6 +86,9 @@ pub struct GalleryArgs {
     /// Simulated seconds per run.
     #[arg(long, default_value_t = 1200.0)]
     max_time: f64,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
 }
 
 fn read_run(dir: &Path) -> Result<RunSteps> {
@@ -142,8 +149,9 @@ fn write_replay(runs: &[RunSteps], out: &Path, max_points: usize) -> Result<()> 
     Ok(())
 }
 
-/// Runs every filter on one world and seed with the per-step record; returns the run folders.
-fn run_filters(world_file: &Path, seed: u64, max_time: f64, out: &Path) -> Result<Vec<PathBuf>> {
+/// Runs every filter on one world and seed with the per-step record, each with a progress bar
+/// unless `quiet`; returns the run folders.
+fn run_filters(world_file: &Path, seed: u64, max_time: f64, out: &Path, quiet: bool) -> Result<Vec<PathBuf>> {
     let world = World::from_file(world_file)?;
     if !(max_time.is_finite() && max_time > 0.0) {
         bail!("--max-time must be a positive number of seconds, got {max_time}");
@@ -154,7 +162,20 @@ fn run_filters(world_file: &Path, seed: u64, max_time: f64, out: &Path) -> Resul
         let mut config = RunConfig::new(seed, filter);
         config.max_time = max_time;
         config.steps = Some(dir.join(STEPS_FILE));
-        let run = run_exploration(&world, &config, &mut |_, _| {})?;
+        let template =
+            format!("{{spinner}} {filter} EKF {{elapsed_precise}} [{{bar:40}}] {{pos}}/{{len}} s simulated  {{msg}}");
+        let bar = progress_bar(quiet, max_time.ceil() as u64, &template);
+        let mut last = u64::MAX;
+        let run = run_exploration(&world, &config, &mut |t, mode| {
+            let s = t as u64;
+            if s != last {
+                last = s;
+                bar.set_position(s);
+                bar.set_message(mode.to_string());
+            }
+        });
+        bar.finish_and_clear();
+        let run = run?;
         run.write(&dir)?;
         let verdict = run.verdict.as_ref().map_or(String::new(), |v| {
             format!(
@@ -174,7 +195,7 @@ fn run_filters(world_file: &Path, seed: u64, max_time: f64, out: &Path) -> Resul
 pub fn compare(args: &CompareArgs) -> Result<ExitCode> {
     let stem = args.world.file_stem().map_or("world".into(), |s| s.to_string_lossy().into_owned());
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("compare-{stem}-{}", args.seed)));
-    let dirs = run_filters(&args.world, args.seed, args.max_time, &out)?;
+    let dirs = run_filters(&args.world, args.seed, args.max_time, &out, args.quiet)?;
     let runs = dirs.iter().map(|d| read_run(d)).collect::<Result<Vec<_>>>()?;
     if args.figures {
         for (run, dir) in runs.iter().zip(&dirs) {
@@ -201,7 +222,7 @@ pub fn gallery(args: &GalleryArgs) -> Result<ExitCode> {
     }
     let work = std::env::temp_dir().join(format!("smartrob-gallery-{}", std::process::id()));
     for world in &worlds {
-        let dirs = run_filters(world, args.seed, args.max_time, &work)?;
+        let dirs = run_filters(world, args.seed, args.max_time, &work, args.quiet)?;
         let runs = dirs.iter().map(|d| read_run(d)).collect::<Result<Vec<_>>>()?;
         for run in &runs {
             let dir = args.out.join(format!("{}-{}", run.header.name, run.header.filter));

@@ -297,3 +297,26 @@ fn an_unwritable_output_names_the_path_and_its_cause_once() {
     assert_eq!(err.matches(cause.as_str()).count(), 1, "the cause is printed once: {err}");
     assert!(!err.contains("panicked"), "{err}");
 }
+
+#[test]
+fn compare_writes_both_runs_and_their_replay_and_takes_quiet() {
+    let dir = temp_dir("compare");
+    let out = smartrob()
+        .arg("compare")
+        .arg(world_path("lab_simple"))
+        .args(["--max-time", "15", "--quiet", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr_of(&out));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("full EKF") && stdout.contains("simplified EKF"), "{stdout}");
+    assert!(stdout.contains(&format!("written to {}", dir.join("replay.html").display())), "{stdout}");
+    assert!(!stderr_of(&out).contains("s simulated"), "--quiet shows no progress bar");
+    for filter in ["full", "simplified"] {
+        assert!(dir.join(format!("lab_simple-{filter}-1")).join("steps.jsonl.gz").is_file(), "{filter}");
+    }
+    let html = std::fs::read_to_string(dir.join("replay.html")).unwrap();
+    assert!(html.contains("\"format\":\"smartrob-replay\""));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
