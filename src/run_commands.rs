@@ -11,7 +11,7 @@ use smartrob_explore::output::{parse_covariances, write_atomic, MapFile};
 use smartrob_explore::pipeline::batch::{jsonl, markdown_table, merge_rows, read_jsonl, run_batch, BatchRow, Shard};
 use smartrob_explore::pipeline::logrun::{run_log, LogRunConfig};
 use smartrob_explore::pipeline::record::{ground_truth, verdict};
-use smartrob_explore::{run_exploration, EndReason, RunConfig};
+use smartrob_explore::{run_exploration, EndReason, RunConfig, RunResult};
 use smartrob_sim::generate::{generate_world, GenerateConfig, WorldKind};
 use smartrob_sim::{Effect, Realism, SimConfig, Switch, World};
 use smartrob_slam::filter::{FilterKind, ParticleConfig, SlamConfig};
@@ -258,7 +258,7 @@ pub struct RelationsArgs {
 }
 
 /// A progress bar on stderr (hidden with `--quiet`); a spinner when `len` is 0.
-pub(crate) fn progress_bar(quiet: bool, len: u64, template: &str) -> ProgressBar {
+fn progress_bar(quiet: bool, len: u64, template: &str) -> ProgressBar {
     if quiet {
         return ProgressBar::hidden();
     }
@@ -271,6 +271,24 @@ pub(crate) fn progress_bar(quiet: bool, len: u64, template: &str) -> ProgressBar
 
 fn file_names(files: &[PathBuf]) -> String {
     files.iter().filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned())).collect::<Vec<_>>().join(", ")
+}
+
+/// One exploration with a progress bar of simulated seconds (hidden when `quiet`); `label` goes
+/// before the clock (e.g. "full EKF ").
+pub(crate) fn explore_with_progress(world: &World, config: &RunConfig, quiet: bool, label: &str) -> Result<RunResult> {
+    let template = format!("{{spinner}} {label}{{elapsed_precise}} [{{bar:40}}] {{pos}}/{{len}} s simulated  {{msg}}");
+    let bar = progress_bar(quiet, config.max_time.ceil() as u64, &template);
+    let mut last = u64::MAX;
+    let run = run_exploration(world, config, &mut |t, mode| {
+        let s = t as u64;
+        if s != last {
+            last = s;
+            bar.set_position(s);
+            bar.set_message(mode.to_string());
+        }
+    });
+    bar.finish_and_clear();
+    Ok(run?)
 }
 
 /// `A..B` (inclusive) or `N`.
@@ -308,21 +326,7 @@ pub fn explore(args: &ExploreArgs) -> Result<ExitCode> {
     config.record.clone_from(&args.record);
     config.steps = args.steps.then(|| out.join(STEPS_FILE));
     args.odometry.apply(&mut config);
-    let bar = progress_bar(
-        args.quiet,
-        args.max_time.ceil() as u64,
-        "{spinner} {elapsed_precise} [{bar:40}] {pos}/{len} s simulated  {msg}",
-    );
-    let mut last = 0u64;
-    let run = run_exploration(&world, &config, &mut |t, mode| {
-        let s = t as u64;
-        if s != last {
-            last = s;
-            bar.set_position(s);
-            bar.set_message(mode.to_string());
-        }
-    })?;
-    bar.finish_and_clear();
+    let run = explore_with_progress(&world, &config, args.quiet, "")?;
     let mut files = run.write(&out)?;
     if let Some(steps) = &config.steps {
         files.push(steps.clone());

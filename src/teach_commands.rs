@@ -3,14 +3,14 @@
 //! (every filter on the same world and seed, and their side-by-side replay) and `gallery` (the
 //! README's teaching gallery in `docs/gallery/`), one function each, with their arguments.
 
-use crate::run_commands::progress_bar;
+use crate::run_commands::explore_with_progress;
 use anyhow::{bail, Context, Result};
 use smartrob_explore::output::figures::record::RunSteps;
 use smartrob_explore::output::figures::{write_figures, FigureOptions, Raster};
 use smartrob_explore::output::replay::{replay_html, ReplayOptions};
 use smartrob_explore::output::steps::STEPS_FILE;
 use smartrob_explore::output::write_atomic;
-use smartrob_explore::{run_exploration, RunConfig};
+use smartrob_explore::RunConfig;
 use smartrob_sim::World;
 use smartrob_slam::filter::FilterKind;
 use std::path::{Path, PathBuf};
@@ -162,20 +162,7 @@ fn run_filters(world_file: &Path, seed: u64, max_time: f64, out: &Path, quiet: b
         let mut config = RunConfig::new(seed, filter);
         config.max_time = max_time;
         config.steps = Some(dir.join(STEPS_FILE));
-        let template =
-            format!("{{spinner}} {filter} EKF {{elapsed_precise}} [{{bar:40}}] {{pos}}/{{len}} s simulated  {{msg}}");
-        let bar = progress_bar(quiet, max_time.ceil() as u64, &template);
-        let mut last = u64::MAX;
-        let run = run_exploration(&world, &config, &mut |t, mode| {
-            let s = t as u64;
-            if s != last {
-                last = s;
-                bar.set_position(s);
-                bar.set_message(mode.to_string());
-            }
-        });
-        bar.finish_and_clear();
-        let run = run?;
+        let run = explore_with_progress(&world, &config, quiet, &format!("{filter} EKF "))?;
         run.write(&dir)?;
         let verdict = run.verdict.as_ref().map_or(String::new(), |v| {
             format!(
