@@ -81,14 +81,22 @@
     return best;
   }
   // Map lines after step i: [alpha, r, a, b, c, x1, y1, x2, y2, ghost] by id.
+  // The last answer is kept: a redraw of the same step reuses it, and playing forward applies
+  // only the new steps' changes (the entries are never mutated, so maps can share them).
   function linesAt(R, i) {
+    const last = R.linesLast;
+    if (last && last.i === i) return last.lines;
     const snap = latest(R.snaps, i);
-    const lines = new Map();
+    let lines = new Map();
     let from = 0;
-    if (snap) {
+    if (last && last.i < i && (!snap || snap.i <= last.i)) {
+      lines = new Map(last.lines);
+      from = last.i + 1;
+    } else if (snap) {
       for (const l of snap.lines) lines.set(l[0], l.slice(1));
       from = snap.i + 1;
     }
+    R.linesLast = { i, lines };
     for (let k = from; k <= i; k++) {
       for (const c of R.changes[k]) {
         if (c[0] === 2 || c[0] === 3) lines.delete(c[1]);
@@ -132,14 +140,63 @@
       octx.putImageData(img, 0, 0);
       const rows = new Map();
       best.corr.ids.forEach((id, k) => { if (k >= 3 && !rows.has(id)) rows.set(id, k); });
-      R.corrCache.set(best.i, { canvas: off, n, ids: best.corr.ids, rows, values: v, step: R.step[best.i] });
+      const entry = { canvas: off, n, ids: best.corr.ids, rows, values: v, step: R.step[best.i] };
+      entry.zeroShare = zeroShare(entry);
+      R.corrCache.set(best.i, entry);
     }
     return R.corrCache.get(best.i);
+  }
+
+  // Share of zero entries off the 2×2 line blocks and the pose block, in percent ("–" without
+  // any): near 100% for the simplified filter, which keeps no cross-covariances. Computed once
+  // per snapshot (it visits every entry).
+  function zeroShare(c) {
+    const blk = new Int32Array(c.n);
+    for (let k = 0; k < c.n; k++) blk[k] = k < 3 ? -1 : c.rows.get(c.ids[k]);
+    let z = 0, all = 0;
+    for (let a = 0; a < c.n; a++) for (let b = 0; b < c.n; b++) {
+      if (blk[a] === blk[b]) continue;
+      all++; if (c.values[a * c.n + b] === 0) z++;
+    }
+    return all ? (100 * z / all).toFixed(0) : "–";
   }
 
   // ---- shared state ----
   const steps = Math.max(...runs.map((r) => r.n));
   let step = 0, playing = false, speed = 10, trail = 0, frames = 0, dirty = true, lastTime = null, acc = 0;
+
+  // ---- layout sizes ----
+  // Reading clientWidth after a DOM change forces a synchronous layout, which cost more than
+  // the drawing itself. Each element's CSS size is read once, then kept by a ResizeObserver
+  // (which runs after the browser's own layout, when the read is free).
+  const sizes = new Map();
+  const resizeObserver = typeof ResizeObserver === "function" ? new ResizeObserver(onResize) : null;
+  function cssSize(e) {
+    let s = sizes.get(e);
+    if (!s) {
+      s = [e.clientWidth, e.clientHeight];
+      sizes.set(e, s);
+      if (resizeObserver) resizeObserver.observe(e);
+    }
+    return s;
+  }
+  function onResize(entries) {
+    let changed = false;
+    for (const en of entries) {
+      const e = en.target, old = sizes.get(e), w = e.clientWidth, h = e.clientHeight;
+      if (!old || old[0] !== w || old[1] !== h) { sizes.set(e, [w, h]); changed = true; }
+    }
+    if (changed) invalidate();
+  }
+  // Drops every cached layer and drawn state, so that the next frame redraws everything.
+  function invalidate() {
+    for (const P of panels) {
+      for (const k in P.plots) P.plots[k].bg = null;
+      P.mapBase = null; P.mapKey = null; P.corrKey = null; P.pathLayers.clear();
+    }
+    tlBg = null;
+    dirty = true;
+  }
 
   // World bounds over every run: truth, poses, final lines.
   const bounds = { x0: Infinity, y0: Infinity, x1: -Infinity, y1: -Infinity };
@@ -240,6 +297,7 @@
     if (playing && step >= steps - 1) seek(0);
     document.getElementById("play").textContent = playing ? "❚❚ pause" : "▶ play";
     lastTime = null; acc = 0;
+    if (!playing) writeUrl();
   }
   function jumpEvent(dir) {
     let best = null;
@@ -254,9 +312,18 @@
   function seek(n) {
     n = Math.max(0, Math.min(steps - 1, Math.round(+n || 0)));
     if (n !== step) { step = n; dirty = true; }
-    slider.value = String(step);
-    try { history.replaceState(null, "", "#step=" + step); } catch (err) { /* file:// in some browsers */ }
+    if (slider.value !== String(step)) slider.value = String(step);
+    // The URL follows at the end of the task (many seeks in one task write it once); while
+    // playing, the loop writes it now and then (Chromium drops history writes past 200 in 10 s).
+    if (!playing && !urlPending) { urlPending = true; queueMicrotask(writeUrl); }
     return step;
+  }
+  let urlStep = null, urlPending = false, urlTime = 0;
+  function writeUrl() {
+    urlPending = false;
+    if (step === urlStep) return;
+    urlStep = step; urlTime = performance.now();
+    try { history.replaceState(null, "", "#step=" + step); } catch (err) { /* file:// in some browsers */ }
   }
   function fromHash() {
     const m = /step=(\d+)/.exec(location.hash);
@@ -282,7 +349,7 @@
     el("h2", { text: R.title }, div);
     const status = el("div", { class: "status" }, div);
     const map = el("canvas", { class: "map", id: "map-" + k }, div);
-    const P = { R, k, div, status, map, plots: {}, hover: null, hoverRow: null };
+    const P = { R, k, div, status, map, plots: {}, hover: null, hoverRow: null, pathLayers: new Map() };
     for (const [key, label] of PLOTS) {
       if (!R.has_truth && (key === "nees" || key[0] === "e")) continue;
       el("h3", { text: label }, div);
@@ -411,9 +478,11 @@
     if (b - a < 1e-9) b = a + 1;
     ranges[key] = [a, b];
   }
+  // The static part of a plot (frame, bounds, envelope, the whole curve), drawn once to an
+  // offscreen canvas; each frame only moves the cursor over a copy of it.
   function drawPlotBg(P, key) {
     const pl = P.plots[key], cv = pl.canvas, R = P.R, dpr = window.devicePixelRatio || 1;
-    const w = Math.round(cv.clientWidth * dpr), h = Math.round(cv.clientHeight * dpr);
+    const [cw, ch] = cssSize(cv), w = Math.round(cw * dpr), h = Math.round(ch * dpr);
     cv.width = w; cv.height = h;
     const bg = document.createElement("canvas"); bg.width = w; bg.height = h;
     const g = bg.getContext("2d");
@@ -453,49 +522,146 @@
       g.fillText(all ? (100 * inside / all).toFixed(0) + "% of steps inside" : "no value", L + 6 * dpr, T + 13 * dpr);
     }
     pl.bg = bg; pl.w = w; pl.X = X; pl.Y = Y; pl.s = s;
+    cv.getContext("2d").drawImage(bg, 0, 0);
+    pl.i = null; pl.marks = [];
+  }
+  // Copies the rectangles [x, y, w, h] (canvas pixels, widened to whole pixels) back from the
+  // background `bg`: what a cursor drew there is gone, exactly as on a full redraw.
+  function restore(g, bg, rects) {
+    for (const [x, y, w, h] of rects) {
+      const x0 = Math.max(0, Math.floor(x)), y0 = Math.max(0, Math.floor(y));
+      const x1 = Math.min(bg.width, Math.ceil(x + w)), y1 = Math.min(bg.height, Math.ceil(y + h));
+      if (x1 > x0 && y1 > y0) g.drawImage(bg, x0, y0, x1 - x0, y1 - y0, x0, y0, x1 - x0, y1 - y0);
+    }
   }
   function drawPlot(P, key, i) {
     const pl = P.plots[key], cv = pl.canvas, dpr = window.devicePixelRatio || 1;
-    if (!pl.bg || pl.w !== Math.round(cv.clientWidth * dpr)) drawPlotBg(P, key);
+    if (!pl.bg || pl.w !== Math.round(cssSize(cv)[0] * dpr)) drawPlotBg(P, key);
+    if (pl.i === i) return;
     const g = cv.getContext("2d");
-    g.drawImage(pl.bg, 0, 0);
+    restore(g, pl.bg, pl.marks);
     const x = pl.X(i);
     g.strokeStyle = C.black; g.lineWidth = 2 * dpr; g.beginPath(); g.moveTo(x, 0); g.lineTo(x, cv.height); g.stroke();
     const v = pl.s.v[i];
     g.fillStyle = C.black; g.font = "bold " + (13 * dpr) + "px DejaVu Sans, Arial, sans-serif";
     g.textAlign = x > cv.width * 0.7 ? "right" : "left";
-    g.fillText(v === null || v === undefined ? "–" : (Math.abs(v) >= 100 ? v.toFixed(0) : v.toPrecision(3)), x + (g.textAlign === "left" ? 5 : -5) * dpr, cv.height - 8 * dpr);
+    const text = v === null || v === undefined ? "–" : (Math.abs(v) >= 100 ? v.toFixed(0) : v.toPrecision(3));
+    const tx = x + (g.textAlign === "left" ? 5 : -5) * dpr, ty = cv.height - 8 * dpr;
+    g.fillText(text, tx, ty);
+    // What this frame drew, with a margin for antialiasing and glyph overhang: the next frame
+    // restores it from the background.
+    const tw = g.measureText(text).width, m = 3 * dpr;
+    pl.marks = [
+      [x - dpr - m, 0, 2 * dpr + 2 * m, cv.height],
+      [(g.textAlign === "left" ? tx : tx - tw) - m, ty - 16 * dpr, tw + 2 * m, cv.height - ty + 16 * dpr],
+    ];
+    pl.i = i;
   }
 
   // ---- map ----
+  // The map's static layer for the present view: the white ground and the true walls, drawn
+  // once to an offscreen canvas and copied under every frame.
+  function mapBase(P, w, h, s, dpr) {
+    const R = P.R, key = [w, h, s, view.cx, view.cy, layers.truth].join(" ");
+    if (P.mapBase && P.mapBase.key === key) return P.mapBase.canvas;
+    const cv = document.createElement("canvas"); cv.width = w; cv.height = h;
+    const g = cv.getContext("2d");
+    g.fillStyle = "#fff"; g.fillRect(0, 0, w, h);
+    if (layers.truth && R.truth_segments) {
+      g.setTransform(s, 0, 0, -s, w / 2 - s * view.cx, h / 2 + s * view.cy);
+      g.lineCap = "round";
+      g.strokeStyle = C.truth; g.lineWidth = 5 * dpr / s;
+      for (const e of R.truth_segments) { g.beginPath(); g.moveTo(e[0][0], e[0][1]); g.lineTo(e[1][0], e[1][1]); g.stroke(); }
+      g.fillStyle = C.truth;
+      for (const c of R.truth_circles || []) { g.beginPath(); g.arc(c[0], c[1], c[2], 0, 2 * Math.PI); g.fill(); }
+    }
+    P.mapBase = { key, canvas: cv };
+    return cv;
+  }
+  // The paths from step 0 (trail "whole run") are drawn in stretches of PATH_CHUNK steps: the
+  // whole stretches are kept on a transparent offscreen canvas per panel and path, which grows
+  // while playing forward; only the last, partial stretch is stroked every frame. Stroking a
+  // run's thousand poses every frame was a good part of the map's cost. The stretches start at
+  // fixed steps, so a step looks the same however it was reached; their dashes continue by
+  // lineDashOffset, and only their joins (every PATH_CHUNK-th pose) may differ from one
+  // polyline's by less than a pixel.
+  const PATH_CHUNK = 32;
+  const pathLengths = new WeakMap();
+  // Length of the path `arr` from pose 0 to pose k, in metres, by k.
+  function pathLength(arr) {
+    let cum = pathLengths.get(arr);
+    if (!cum) {
+      const n = arr.length / 3;
+      cum = new Float64Array(Math.max(1, n));
+      for (let k = 1; k < n; k++) {
+        const d = Math.hypot(arr[3 * k] - arr[3 * k - 3], arr[3 * k + 1] - arr[3 * k - 2]);
+        cum[k] = cum[k - 1] + (isFinite(d) ? d : 0);
+      }
+      pathLengths.set(arr, cum);
+    }
+    return cum;
+  }
+  // Strokes `arr` from pose a to pose b on g (in world coordinates); `phased`: its dashes in
+  // phase with a stroke from pose 0 (else they start at pose a).
+  function strokeStretch(g, arr, a, b, width, dash, col, px, phased) {
+    g.strokeStyle = col; g.lineWidth = px(width); g.setLineDash(dash.map(px));
+    g.lineDashOffset = phased && dash.length ? pathLength(arr)[a] : 0;
+    g.beginPath(); g.moveTo(arr[3 * a], arr[3 * a + 1]);
+    for (let k = a + 1; k <= b; k++) g.lineTo(arr[3 * k], arr[3 * k + 1]);
+    g.stroke(); g.setLineDash([]); g.lineDashOffset = 0;
+  }
+  // The offscreen canvas holding the stretches of `arr` up to pose m (a multiple of PATH_CHUNK).
+  function pathLayer(P, arr, col, dash, width, m, w, h, s, dpr) {
+    const key = [w, h, s, dpr, view.cx, view.cy].join(" ");
+    let L = P.pathLayers.get(arr);
+    if (!L || L.key !== key || L.upTo > m) {
+      const cv = L && L.canvas.width === w && L.canvas.height === h ? L.canvas : document.createElement("canvas");
+      cv.width = w; cv.height = h; // also clears it
+      L = { key, canvas: cv, upTo: 0 };
+      P.pathLayers.set(arr, L);
+    }
+    if (L.upTo < m) {
+      const g = L.canvas.getContext("2d");
+      g.setTransform(s, 0, 0, -s, w / 2 - s * view.cx, h / 2 + s * view.cy);
+      g.lineCap = "round";
+      const px = (n) => n * dpr / s;
+      for (; L.upTo < m; L.upTo += PATH_CHUNK) strokeStretch(g, arr, L.upTo, L.upTo + PATH_CHUNK, width, dash, col, px, true);
+    }
+    return L.canvas;
+  }
   function drawMap(P, i) {
     const R = P.R, cv = P.map, dpr = window.devicePixelRatio || 1;
-    const w = Math.round(cv.clientWidth * dpr), h = Math.round(cv.clientHeight * dpr);
-    if (cv.width !== w || cv.height !== h) { cv.width = w; cv.height = h; }
-    const g = cv.getContext("2d");
-    g.setTransform(1, 0, 0, 1, 0, 0);
-    g.fillStyle = "#fff"; g.fillRect(0, 0, w, h);
+    const [cw, ch] = cssSize(cv), w = Math.round(cw * dpr), h = Math.round(ch * dpr);
+    if (cv.width !== w || cv.height !== h) { cv.width = w; cv.height = h; P.mapKey = null; }
     const fit = Math.min(w / (bounds.x1 - bounds.x0 + 2), h / (bounds.y1 - bounds.y0 + 2));
     const s = fit * view.zoom;
     P.scale = s;
+    // Everything the picture depends on besides the data of step i: unchanged, no redraw (the
+    // other panel's run may have ended, or only the heat map's hover moved).
+    const key = [i, P.hover, trail, w, h, view.cx, view.cy, view.zoom, LAYERS.map(([k]) => +layers[k]).join("")].join(" ");
+    if (P.mapKey === key) return;
+    P.mapKey = key;
+    const g = cv.getContext("2d");
+    g.setTransform(1, 0, 0, 1, 0, 0);
+    g.drawImage(mapBase(P, w, h, s, dpr), 0, 0);
     g.setTransform(s, 0, 0, -s, w / 2 - s * view.cx, h / 2 + s * view.cy);
     const px = (n) => n * dpr / s;
     const lines = linesAt(R, i);
     P.lines = lines;
     const line = (x1, y1, x2, y2) => { g.beginPath(); g.moveTo(x1, y1); g.lineTo(x2, y2); g.stroke(); };
     g.lineCap = "round";
-    if (layers.truth && R.truth_segments) {
-      g.strokeStyle = C.truth; g.lineWidth = px(5);
-      for (const e of R.truth_segments) line(e[0][0], e[0][1], e[1][0], e[1][1]);
-      g.fillStyle = C.truth;
-      for (const c of R.truth_circles || []) { g.beginPath(); g.arc(c[0], c[1], c[2], 0, 2 * Math.PI); g.fill(); }
-    }
     const x = R.pose[3 * i], y = R.pose[3 * i + 1], phi = R.pose[3 * i + 2];
     const from = trail > 0 ? Math.max(0, i - trail) : 0;
     const path = (arr, col, dash, width) => {
-      g.strokeStyle = col; g.lineWidth = px(width); g.setLineDash(dash.map(px)); g.beginPath();
-      for (let k = from; k <= i; k++) { if (k === from) g.moveTo(arr[3 * k], arr[3 * k + 1]); else g.lineTo(arr[3 * k], arr[3 * k + 1]); }
-      g.stroke(); g.setLineDash([]);
+      let a = from;
+      if (trail === 0) {
+        // The whole stretches from the cached layer, then the last one.
+        a = Math.floor(i / PATH_CHUNK) * PATH_CHUNK;
+        g.setTransform(1, 0, 0, 1, 0, 0);
+        g.drawImage(pathLayer(P, arr, col, dash, width, a, w, h, s, dpr), 0, 0);
+        g.setTransform(s, 0, 0, -s, w / 2 - s * view.cx, h / 2 + s * view.cy);
+      }
+      strokeStretch(g, arr, a, i, width, dash, col, px, trail === 0);
     };
     if (layers.odom) path(R.odom, C.purple, [2, 3], 1.5);
     if (layers.truepath && R.truth) path(R.truth, C.black, [6, 4], 1.5);
@@ -679,13 +845,17 @@
   function drawCorr(P, i) {
     const c = corrAt(P.R, i);
     P.corrData = c;
+    // The heat map changes only with its snapshot and the hovered wall's rows.
+    const key = c ? c.step + " " + (P.hover !== null && c.rows.has(P.hover) ? P.hover : "") : "none";
+    if (P.corrKey === key) return;
+    P.corrKey = key;
     const g = P.corr.getContext("2d"), W = P.corr.width;
     g.setTransform(1, 0, 0, 1, 0, 0);
     g.fillStyle = "#fff"; g.fillRect(0, 0, W, W);
     if (!c) {
-      P.corrNote.textContent = P.R.snaps.some((s) => s.corr)
+      setText(P.corrNote, P.R.snaps.some((s) => s.corr)
         ? "no snapshot with a correlation matrix yet at this step"
-        : "this record holds no correlation matrix (its filter did not write one)";
+        : "this record holds no correlation matrix (its filter did not write one)");
       return;
     }
     g.imageSmoothingEnabled = false;
@@ -699,21 +869,17 @@
       g.strokeStyle = C.black; g.lineWidth = 3;
       g.strokeRect(0, r * cell, W, 2 * cell); g.strokeRect(r * cell, 0, 2 * cell, W);
     }
-    const zeroBlocks = (() => {
-      // Share of zero entries off the 2×2 line blocks and the pose block: near 100% for the
-      // simplified filter, which keeps no cross-covariances.
-      let z = 0, all = 0;
-      const blk = (k) => (k < 3 ? -1 : c.rows.get(c.ids[k]));
-      for (let a = 0; a < c.n; a++) for (let b = 0; b < c.n; b++) {
-        if (blk(a) === blk(b)) continue;
-        all++; if (c.values[a * c.n + b] === 0) z++;
-      }
-      return all ? (100 * z / all).toFixed(0) : "–";
-    })();
-    P.corrNote.textContent = "snapshot of step " + c.step + ": " + ((c.n - 3) / 2) + " lines; " + zeroBlocks +
-      "% of the off-block entries are zero (blank). Rows and columns: x, y, φ, then (α, r) per line in id order; hover a wall to mark its rows.";
+    setText(P.corrNote, "snapshot of step " + c.step + ": " + ((c.n - 3) / 2) + " lines; " + c.zeroShare +
+      "% of the off-block entries are zero (blank). Rows and columns: x, y, φ, then (α, r) per line in id order; hover a wall to mark its rows.");
+  }
+  // Sets an element's text only when it changes: an unchanged write would still dirty the layout.
+  function setText(e, text) {
+    if (e.textContent !== text) e.textContent = text;
   }
   function drawAssoc(P, i) {
+    // The table belongs to the step: rebuilt only when the step changes.
+    if (P.assocStep === i) return;
+    P.assocStep = i;
     const R = P.R, rows = R.assoc[i];
     let html = "<table><tr><th>obs</th><th>outcome</th><th>line</th><th>NIS</th><th>gated candidates (line: NIS)</th></tr>";
     for (const a of rows) {
@@ -725,31 +891,41 @@
     if (!rows.length) html += "<tr><td colspan=5>no observation</td></tr>";
     P.assoc.innerHTML = html + "</table>";
   }
+  // The events list shows the 4 important events up to step i and the 4 after it: rebuilt
+  // only when that window moves; the event of step i (if any) is marked in place.
   function drawEvents(P, i) {
     const ev = P.R.important;
     let k = 0;
     while (k < ev.length && ev[k].index <= i) k++;
-    const list = ev.slice(Math.max(0, k - 4), k + 4);
-    P.events.innerHTML = "";
-    for (const e of list) {
-      const d = el("div", { class: e.index === i ? "now" : "" }, P.events);
-      const a = el("a", { text: "step " + P.R.step[e.index] }, d);
-      a.addEventListener("click", () => seek(e.index));
-      d.appendChild(document.createTextNode(" — " + e.text));
-      d.style.borderLeft = "6px solid " + EVENT_COLOUR[e.kind]; d.style.paddingLeft = "4px";
+    if (P.eventsK !== k) {
+      P.eventsK = k;
+      P.eventItems = [];
+      P.events.innerHTML = "";
+      for (const e of ev.slice(Math.max(0, k - 4), k + 4)) {
+        const d = el("div", { class: "" }, P.events);
+        const a = el("a", { text: "step " + P.R.step[e.index] }, d);
+        a.addEventListener("click", () => seek(e.index));
+        d.appendChild(document.createTextNode(" — " + e.text));
+        d.style.borderLeft = "6px solid " + EVENT_COLOUR[e.kind]; d.style.paddingLeft = "4px";
+        P.eventItems.push({ index: e.index, div: d, now: false });
+      }
+      if (!P.eventItems.length) P.events.textContent = "no events";
     }
-    if (!list.length) P.events.textContent = "no events";
+    for (const it of P.eventItems) {
+      const now = it.index === i;
+      if (it.now !== now) { it.now = now; it.div.className = now ? "now" : ""; }
+    }
   }
   function drawStatus(P, i) {
     const R = P.R;
     const sd = (k) => R.sd[3 * i + k];
     const matched = R.obs[i].filter((o) => o[4]).length;
     const mode = R.modes[R.mode[i]];
-    P.status.textContent = "step " + R.step[i] + (i < step ? " (run ended)" : "") + " · t = " + R.t[i].toFixed(1) + " s · " +
+    setText(P.status, "step " + R.step[i] + (i < step ? " (run ended)" : "") + " · t = " + R.t[i].toFixed(1) + " s · " +
       R.lines[i] + " lines · matched " + matched + "/" + R.obs[i].length +
       (mode ? " · " + mode.replace(/_/g, " ") : "") +
       (R.has_truth ? " · NEES " + fmt(R.nees[i], 2) : "") + " · σ x " + (100 * sd(0)).toFixed(1) + " cm, y " +
-      (100 * sd(1)).toFixed(1) + " cm, φ " + (sd(2) * 180 / Math.PI).toFixed(2) + "°";
+      (100 * sd(1)).toFixed(1) + " cm, φ " + (sd(2) * 180 / Math.PI).toFixed(2) + "°");
   }
   const timeline = document.getElementById("timeline");
   timeline.addEventListener("click", (e) => {
@@ -761,9 +937,11 @@
     }
     seek(best);
   });
-  let tlBg = null;
+  // The timeline's events are a background drawn once per width; each frame moves the cursor.
+  let tlBg = null, tlMark = null;
   function drawTimeline() {
-    const dpr = window.devicePixelRatio || 1, w = Math.round(timeline.clientWidth * dpr), h = Math.round(timeline.clientHeight * dpr);
+    const dpr = window.devicePixelRatio || 1, [cw, ch] = cssSize(timeline);
+    const w = Math.round(cw * dpr), h = Math.round(ch * dpr);
     if (!tlBg || tlBg.width !== w) {
       timeline.width = w; timeline.height = h;
       tlBg = document.createElement("canvas"); tlBg.width = w; tlBg.height = h;
@@ -780,13 +958,18 @@
         if (R.n < steps) { g.fillStyle = "rgba(0,0,0,0.12)"; g.fillRect(R.n / (steps - 1) * w, k * band, w, band); }
         if (k > 0) { g.fillStyle = "#999"; g.fillRect(0, k * band, w, dpr); }
       });
+      timeline.getContext("2d").drawImage(tlBg, 0, 0);
+      tlMark = null;
     }
+    if (tlMark && tlMark.step === step) return;
     const g = timeline.getContext("2d");
-    g.drawImage(tlBg, 0, 0);
+    if (tlMark) restore(g, tlBg, [tlMark.rect]);
     const x = steps > 1 ? step / (steps - 1) * (w - 2) + 1 : 1;
     g.fillStyle = C.black; g.fillRect(x - 1.5 * dpr, 0, 3 * dpr, h);
+    tlMark = { step, rect: [x - 1.5 * dpr - 1, 0, 3 * dpr + 2, h] };
   }
 
+  const stepInfo = document.getElementById("stepinfo");
   function draw() {
     for (const P of panels) {
       const i = Math.min(step, P.R.n - 1);
@@ -799,8 +982,8 @@
     }
     drawTimeline();
     const R0 = runs[0];
-    document.getElementById("stepinfo").textContent =
-      "step " + step + " / " + (steps - 1) + " · t = " + R0.t[Math.min(step, R0.n - 1)].toFixed(1) + " s";
+    setText(stepInfo,
+      "step " + step + " / " + (steps - 1) + " · t = " + R0.t[Math.min(step, R0.n - 1)].toFixed(1) + " s");
     frames++;
   }
   function loop(now) {
@@ -811,12 +994,15 @@
         const k = Math.floor(acc); acc -= k;
         seek(step + k);
         if (step >= steps - 1) togglePlay();
+        else if (now - urlTime > 500) writeUrl();
       }
     }
     if (dirty) { dirty = false; draw(); }
     requestAnimationFrame(loop);
   }
-  window.addEventListener("resize", () => { for (const P of panels) for (const k in P.plots) P.plots[k].bg = null; tlBg = null; dirty = true; });
+  // Without a ResizeObserver (and on a change of devicePixelRatio) the window's resize event
+  // drops the sizes too.
+  window.addEventListener("resize", () => { sizes.clear(); invalidate(); });
 
   window.smartrob = {
     steps,
