@@ -135,11 +135,40 @@ pub struct ParticleConfig {
     pub resample_threshold: f64,
     /// Cell of the per-particle spatial index of lines, metres (default 2.0).
     pub cell_size: f64,
+    /// Share of the prediction covariance added to the proposal's covariance after the
+    /// observations sharpened it (default 0), for more spread among the samples of one parent.
+    /// A 1 mm, 1 mm, 0.01° floor is always added, so the covariance stays positive definite.
+    /// Measured on the tuning logs (30 particles, seed 1, ε 0.3): 0.01 gave Intel 0.518 m and
+    /// ACES 0.265 m against 0.078 m and 0.198 m at 0; 0.1 gave 1.423 m and 0.616 m.
+    pub proposal_floor: f64,
+    /// Exponent of the observation likelihood in the weight (default 1: the plain FastSLAM 2.0
+    /// weight). Below 1 it tempers the weights (for errors of the lines of one scan that are
+    /// correlated while their covariances treat them as independent); on the tuning logs 0.5
+    /// did worse (Intel 0.997 m, ACES 0.310 m at ε 0.3, seed 1).
+    pub likelihood_exponent: f64,
+    /// Probability ε that the odometry failed between two updates, given that the normal
+    /// step pairs fewer than a third of the observations (when [`RecoveryConfig`] tries its
+    /// retry; default 0.5): the motion model is then the mixture (1 − ε) N(Σ) + ε N(Σ + Σ_r),
+    /// Σ_r from [`RecoveryConfig::sigma`], each particle weighed by the mixture's predictive
+    /// likelihood and its pose drawn from a component chosen by its posterior probability.
+    /// 0 (or 1) disables the failed component. Chosen on Intel and ACES at 30 particles, mean
+    /// relation error over seeds 1–4 (Intel, ACES): ε 0 gave 1.260 m and 0.513 m (seed 1 only),
+    /// 0.1 gave 0.419 m and 0.264 m, 0.3 gave 0.510 m and 0.226 m, 0.5 gave 0.357 m and 0.287 m
+    /// (lowest mean of the two); single seeds vary by a factor of four.
+    pub failure_probability: f64,
 }
 
 impl Default for ParticleConfig {
     fn default() -> Self {
-        ParticleConfig { particles: 30, seed: 1, resample_threshold: 0.5, cell_size: 2.0 }
+        ParticleConfig {
+            particles: 30,
+            seed: 1,
+            resample_threshold: 0.5,
+            cell_size: 2.0,
+            proposal_floor: 0.0,
+            likelihood_exponent: 1.0,
+            failure_probability: 0.5,
+        }
     }
 }
 

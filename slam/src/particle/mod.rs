@@ -43,7 +43,7 @@ use crate::sensor::OdometryIncrement;
 use cloud::{sample_pose, Particle};
 use map::LineMap;
 use nalgebra::{DMatrix, Matrix3, Vector3};
-use proposal::{associate, propose, Gates, ObservationMatch};
+use proposal::{associate, new_feature_log_likelihood, propose, Gates, ObservationMatch, ProposalFloor};
 use rand::rngs::Xoshiro256PlusPlus;
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardUniform};
@@ -71,6 +71,9 @@ pub(crate) struct ParticleSlam {
     step: u64,
     gates: Gates,
     merge_gate: f64,
+    floor: ProposalFloor,
+    /// ln p₀ of each observation of the current update (the same for every particle).
+    new_feature: Vec<f64>,
     resamplings: u64,
 }
 
@@ -104,6 +107,8 @@ impl ParticleSlam {
                 max_slack: config.gating.max_slack,
             },
             merge_gate: chi2_quantile(2, probability(config.merge.probability, 0.99)),
+            floor: ProposalFloor::new(pc.proposal_floor),
+            new_feature: Vec::new(),
             resamplings: 0,
             config,
         }
@@ -220,6 +225,21 @@ impl ParticleSlam {
         let beams = BeamIndex::new(&extraction.points);
         let max_range = extraction.points.iter().map(|p| p.coords.norm()).filter(|r| r.is_finite()).fold(0.0, f64::max);
         let before = self.best().map.clone();
+        // The new-feature likelihood of each observation, once for all particles (at the best
+        // particle's predicted pose and covariance; the prediction covariance is the same for
+        // every particle up to its rotation, which H_x undoes).
+        let (reference, reference_sigma) = (self.best().pose, self.best().pose_covariance);
+        self.new_feature = segments
+            .iter()
+            .zip(&valid)
+            .map(|(obs, &ok)| {
+                if ok {
+                    new_feature_log_likelihood(reference, &reference_sigma, obs, self.gates.matched)
+                } else {
+                    0.0
+                }
+            })
+            .collect();
         let mut outcomes = Vec::with_capacity(self.particles.len());
         let mut scratch = Vec::new();
         let particles = std::mem::take(&mut self.particles);
@@ -275,30 +295,57 @@ impl ParticleSlam {
         scratch: &mut Vec<LineId>,
     ) -> ParticleOutcome {
         let segments = &extraction.segments;
-        let mut sigma = p.pose_covariance;
+        let sigma = p.pose_covariance;
         let mut matches = associate(&p.map, p.pose, &sigma, segments, valid, &self.gates, scratch);
-        // Recovery from an odometry failure, as in the EKF.
+        let mut proposal =
+            propose(&p.map, p.pose, &sigma, segments, &mut matches, &self.gates, &self.new_feature, &self.floor);
+        let mut log_likelihood = proposal.log_likelihood;
+        // Recovery from an odometry failure: the motion model is the mixture (1 − ε) N(Σ) +
+        // ε N(Σ + Σ_r) of a normal step and a failed one (ε = [`ParticleConfig::failure_probability`],
+        // Σ_r from [`RecoveryConfig::sigma`]). The failed component is only evaluated when the
+        // normal one pairs fewer than a third of the observations (its likelihood elsewhere is
+        // negligible); the weight is the mixture's predictive likelihood and the pose is drawn
+        // from the component chosen with its posterior probability.
         let mut recovered = false;
         let num_valid = valid.iter().filter(|v| **v).count();
         let paired = matches.iter().filter(|m| m.matched.is_some()).count();
         let recovery = self.config.recovery;
-        if let Some(s) = recovery.sigma {
+        let epsilon = self.config.particle.failure_probability;
+        let recovery_sigma = if epsilon > 0.0 && epsilon < 1.0 { recovery.sigma } else { None };
+        if let Some(s) = recovery_sigma {
             if p.map.len() > 0 && num_valid >= recovery.min_observations && 3 * paired < num_valid {
                 let inflated = sigma + Matrix3::from_diagonal(&Vector3::new(s[0] * s[0], s[1] * s[1], s[2] * s[2]));
-                let retry = associate(&p.map, p.pose, &inflated, segments, valid, &self.gates, scratch);
+                let mut retry = associate(&p.map, p.pose, &inflated, segments, valid, &self.gates, scratch);
+                let failed = propose(
+                    &p.map,
+                    p.pose,
+                    &inflated,
+                    segments,
+                    &mut retry,
+                    &self.gates,
+                    &self.new_feature,
+                    &self.floor,
+                );
                 let retry_paired = retry.iter().filter(|m| m.matched.is_some()).count();
-                if retry_paired >= recovery.min_observations && retry_paired >= 2 * paired.max(1) {
-                    matches = retry;
-                    sigma = inflated;
-                    recovered = true;
+                let normal = (1.0 - epsilon).ln() + proposal.log_likelihood;
+                let other = epsilon.ln() + failed.log_likelihood;
+                let top = normal.max(other);
+                let mixture = top + ((normal - top).exp() + (other - top).exp()).ln();
+                if mixture.is_finite() {
+                    log_likelihood = mixture;
+                    let u: f64 = StandardUniform.sample(&mut self.rng);
+                    if retry_paired >= recovery.min_observations && u < (other - mixture).exp() {
+                        matches = retry;
+                        proposal = failed;
+                        recovered = true;
+                    }
                 }
             }
         }
-        let proposal = propose(&p.map, p.pose, &sigma, segments, &mut matches, &self.gates);
         let pose = sample_pose(proposal.mean, &proposal.covariance, &mut self.rng);
         p.pose = pose;
         p.pose_covariance = Matrix3::zeros();
-        p.log_weight += proposal.log_likelihood;
+        p.log_weight += self.config.particle.likelihood_exponent * log_likelihood;
 
         // The matched lines, from the sampled pose.
         let mut touched = Vec::new();

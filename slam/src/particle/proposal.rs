@@ -12,18 +12,25 @@
 //! Q = H_l P_l H_lᵀ + R ('Q_t' in the paper, eq. 12–14 for the proposal mean and covariance).
 //! The association is decided along the way: unambiguous observations first, and each further
 //! one against its gated candidates at the sharper proposal, so two parallel walls closer than
-//! the prior's gate are told apart by the walls already fused. The weight is the product of the predictive likelihoods of the pairings
-//! N(ν; 0, H_x Σ H_xᵀ + Q) (the paper's eq. 19, chained over the observations) and of a fixed
-//! floor per valid observation that paired nothing (the likelihood at the match gate: an
-//! unmatched observation counts as much as a pairing at the edge of the gate; a floor at the
-//! stricter new-line gate gave 1.3–2.5 m on Intel instead of 0.3–1.3 m).
+//! the prior's gate are told apart by the walls already fused. The proposal's covariance gets a
+//! floor (a share of the prior's plus a tiny absolute one, [`ProposalFloor`]) so that it never
+//! collapses to zero: the line observations' covariances are fitted from one scan and overstate
+//! how well a pose is known; without it all the samples from one parent would be one pose.
+//!
+//! **Weight** (the paper's eq. 19, chained over the observations): the predictive likelihood of
+//! each pairing N(ν; 0, S) with S = H_x Σ_k H_xᵀ + H_l P_l H_lᵀ + R, Σ_k the pose covariance
+//! of the proposal after the pairings before it (the chain rule gives the joint likelihood of
+//! the pairings under the prior: the pose uncertainty the proposal integrates over); every
+//! valid observation that paired nothing contributes the new-feature likelihood p₀, a constant
+//! per observation that is the same for every particle ([`new_feature_log_likelihood`]), so an
+//! observation no particle pairs changes no relative weight.
 
 use super::map::LineMap;
 use crate::features::LineObservation;
 use crate::filter::{along_line_sigma, observation_model, ObservationModel, RejectReason};
 use crate::geometry::{wrap_angle, Pose2};
 use crate::map::{flip_covariance, line_difference, LineId, SegmentExtent};
-use nalgebra::{Matrix2, Matrix3, Vector2};
+use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 use std::f64::consts::PI;
 
 /// Gate thresholds and overlap tolerances of the association.
@@ -153,6 +160,24 @@ pub(crate) struct Proposal {
     pub log_likelihood: f64,
 }
 
+/// The floor added to the proposal's covariance: `share` × the prior's (the prediction
+/// covariance) plus `absolute`, so the covariance stays positive definite.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ProposalFloor {
+    pub share: f64,
+    pub absolute: Matrix3<f64>,
+}
+
+impl ProposalFloor {
+    /// 1 mm, 1 mm and 0.01° standard deviations: far below any odometry noise, only there to keep
+    /// the covariance positive definite when the prior is zero (the first update).
+    pub fn new(share: f64) -> Self {
+        let share = if share.is_finite() { share.max(0.0) } else { 0.0 };
+        let a = 0.01f64.to_radians();
+        ProposalFloor { share, absolute: Matrix3::from_diagonal(&Vector3::new(1e-6, 1e-6, a * a)) }
+    }
+}
+
 /// ln N(ν; 0, S) for a 2-vector.
 fn log_gaussian(nis: f64, s: &Matrix2<f64>) -> f64 {
     -0.5 * nis - (2.0 * PI).ln() - 0.5 * s.determinant().max(1e-300).ln()
@@ -163,6 +188,9 @@ fn log_gaussian(nis: f64, s: &Matrix2<f64>) -> f64 {
 /// best NIS; each takes, among its candidates, the one with the smallest NIS at the proposal so
 /// far, if it passes the match gate there (else
 /// [`RejectReason::NotJointlyCompatible`]: neither fused nor a new line), and updates it.
+/// `new_feature[i]` is ln p₀ of observation i ([`new_feature_log_likelihood`]), added for each
+/// valid observation that paired nothing; `floor` is added to the final covariance.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn propose(
     map: &LineMap,
     pose: Pose2,
@@ -170,6 +198,8 @@ pub(crate) fn propose(
     observations: &[LineObservation],
     matches: &mut [ObservationMatch],
     gates: &Gates,
+    new_feature: &[f64],
+    floor: &ProposalFloor,
 ) -> Proposal {
     // Unambiguous observations first (one candidate), then by their best NIS at the prior.
     let mut order: Vec<usize> = (0..matches.len()).filter(|&i| !matches[i].gated.is_empty()).collect();
@@ -217,19 +247,28 @@ pub(crate) fn propose(
     }
     for (i, out) in matches.iter().enumerate() {
         if out.matched.is_none() && out.rejected != Some(RejectReason::InvalidObservation) {
-            log_likelihood += unmatched_log_likelihood(pose, sigma, &observations[i], gates.matched);
+            log_likelihood += new_feature.get(i).copied().unwrap_or(0.0);
         }
     }
-    Proposal { mean, covariance: p, log_likelihood }
+    let floored = p + sigma * floor.share + floor.absolute;
+    Proposal { mean, covariance: (floored + floored.transpose()) * 0.5, log_likelihood }
 }
 
-/// The floor of an observation that paired nothing: ln N at NIS = `gate`, with
-/// S₀ = H_x Σ H_xᵀ + R of the observed line itself moved into the map.
-fn unmatched_log_likelihood(pose: Pose2, sigma: &Matrix3<f64>, obs: &LineObservation, gate: f64) -> f64 {
+/// ln p₀ of an observation that pairs nothing (the new-feature likelihood): ln N at NIS =
+/// `gate` (an unpaired observation counts as much as a pairing at the edge of the match gate)
+/// with S₀ = H_x Σ H_xᵀ + R of the observed line itself moved into the map from `pose`. The
+/// filter computes it once per update, from one reference pose and covariance, and gives the
+/// same value to every particle. A non-finite result (a degenerate observation) gives 0.
+pub(crate) fn new_feature_log_likelihood(pose: Pose2, sigma: &Matrix3<f64>, obs: &LineObservation, gate: f64) -> f64 {
     let (in_map, _) = obs.line.to_parent(pose);
     let (_, jac) = in_map.to_child(pose);
     let s = jac.wrt_pose * sigma * jac.wrt_pose.transpose() + obs.covariance;
-    log_gaussian(gate, &s)
+    let l = log_gaussian(gate, &((s + s.transpose()) * 0.5));
+    if l.is_finite() {
+        l
+    } else {
+        0.0
+    }
 }
 
 #[cfg(test)]
@@ -274,13 +313,48 @@ mod tests {
         let obs: Vec<_> = walls.iter().map(|w| observe(*w, truth)).collect();
         let mut matches = associate(&map, prior, &sigma, &obs, &[true; 3], &gates(), &mut Vec::new());
         assert!(matches.iter().all(|m| m.matched.is_some()), "{matches:?}");
-        let p = propose(&map, prior, &sigma, &obs, &mut matches, &gates());
+        let p = propose(&map, prior, &sigma, &obs, &mut matches, &gates(), &[0.0; 3], &ProposalFloor::new(0.0));
         let error = (p.mean.x - truth.x).hypot(p.mean.y - truth.y);
         assert!(error < 0.01 && (p.mean.phi - truth.phi).abs() < 0.003, "proposal mean {:?}", p.mean);
         assert!(p.covariance.trace() < 0.01 * sigma.trace(), "{}", p.covariance);
         assert!(p.log_likelihood.is_finite());
         let min_eigen = p.covariance.symmetric_eigen().eigenvalues.min();
         assert!(min_eigen > -1e-15, "{min_eigen}");
+    }
+
+    /// Ten very precise observations of three walls sharpen the proposal, but its covariance
+    /// keeps the floor: symmetric, positive definite, at least the floor's share of the prior
+    /// in every direction.
+    #[test]
+    fn the_proposal_covariance_stays_positive_definite() {
+        let walls = [
+            [Point2::new(3.0, -2.0), Point2::new(3.0, 2.0)],
+            [Point2::new(-2.0, 2.0), Point2::new(3.0, 2.0)],
+            [Point2::new(-2.0, -2.0), Point2::new(-2.0, 2.0)],
+        ];
+        let mut map = LineMap::new(2.0, 1);
+        for (k, w) in walls.iter().enumerate() {
+            let line = Line::through(w[0], w[1]).unwrap();
+            map.insert(LineId(k as u32), MapEntry::new(line, Matrix2::identity() * 1e-12, Segment::new(w[0], w[1]), 0));
+        }
+        let pose = Pose2::new(0.2, 0.1, 0.05);
+        let sigma = Matrix3::new(0.01, 0.002, 0.0, 0.002, 0.02, 0.001, 0.0, 0.001, 0.003);
+        let mut obs: Vec<_> = walls.iter().cycle().take(10).map(|w| observe(*w, pose)).collect();
+        for o in &mut obs {
+            o.covariance = Matrix2::identity() * 1e-12;
+        }
+        for share in [0.0, 0.05] {
+            let floor = ProposalFloor::new(share);
+            let mut matches = associate(&map, pose, &sigma, &obs, &[true; 10], &gates(), &mut Vec::new());
+            let p = propose(&map, pose, &sigma, &obs, &mut matches, &gates(), &[0.0; 10], &floor);
+            assert!(matches.iter().all(|m| m.matched.is_some()));
+            let c = p.covariance;
+            assert_eq!(c, c.transpose());
+            assert!(c.cholesky().is_some(), "not positive definite: {c}");
+            let lower = sigma * share + floor.absolute;
+            let margin = (c - lower).symmetric_eigen().eigenvalues.min();
+            assert!(margin > -1e-12, "below the floor by {margin}: {c}");
+        }
     }
 
     /// A NaN observation pairs nothing and adds no likelihood term.
@@ -293,7 +367,16 @@ mod tests {
         let mut matches =
             associate(&map, Pose2::IDENTITY, &Matrix3::zeros(), &[bad], &[false], &gates(), &mut Vec::new());
         assert_eq!(matches[0].rejected, Some(RejectReason::InvalidObservation));
-        let p = propose(&map, Pose2::IDENTITY, &Matrix3::zeros(), &[bad], &mut matches, &gates());
+        let p = propose(
+            &map,
+            Pose2::IDENTITY,
+            &Matrix3::zeros(),
+            &[bad],
+            &mut matches,
+            &gates(),
+            &[-3.0],
+            &ProposalFloor::new(0.0),
+        );
         assert_eq!(p.log_likelihood, 0.0);
         assert_eq!(p.mean, Pose2::IDENTITY);
     }

@@ -163,3 +163,97 @@ fn nan_observations_are_never_fused() {
     assert_eq!(lines, after);
     assert!(slam.pose().is_finite());
 }
+
+/// `n` particles at `poses` (cycled), each with the prediction covariance `sigmas[i]` (cycled)
+/// and the same map: the walls of [`room`] exactly, each line with a 1 mm / 0.06° covariance;
+/// resampling off, so the weights after an update can be read.
+fn in_known_room(poses: &[Pose2], sigmas: &[Matrix3<f64>]) -> ParticleSlam {
+    let mut c = config(poses.len(), 1);
+    c.particle.resample_threshold = 0.0;
+    let mut slam = ParticleSlam::new(c);
+    let mut map = LineMap::new(2.0, 1);
+    for (k, w) in room().iter().enumerate() {
+        let line = Line::through(w[0], w[1]).unwrap();
+        let e = map::MapEntry::new(line, Matrix2::new(1e-6, 0.0, 0.0, 1e-6), Segment::new(w[0], w[1]), 0);
+        let mut e = e;
+        e.observations = 10;
+        map.insert(LineId(k as u32), e);
+    }
+    slam.next_id = 100;
+    for (i, p) in slam.particles.iter_mut().enumerate() {
+        p.pose = poses[i % poses.len()];
+        p.pose_covariance = sigmas[i % sigmas.len()];
+        p.map = map.clone();
+        p.log_weight = 0.0;
+    }
+    slam
+}
+
+fn small_sigma() -> Matrix3<f64> {
+    Matrix3::from_diagonal(&Vector3::new(4e-4, 4e-4, 1e-4))
+}
+
+/// On a scan of the known room taken at the true pose, the particle at the true pose weighs
+/// more than one 8 cm / 2° off (still paired, at a larger NIS) and more than one 0.5 m off
+/// (pairing nothing: the new-feature likelihood for every wall); the best particle reported is
+/// the one with the largest weight.
+#[test]
+fn a_particle_at_a_wrong_pose_weighs_less_than_the_right_one() {
+    let truth = Pose2::new(1.0, 0.5, 0.1);
+    let near = Pose2::new(1.08, 0.5, 0.1 + 2f64.to_radians());
+    let far = Pose2::new(1.5, 0.5, 0.1);
+    let mut slam = in_known_room(&[far, near, truth], &[small_sigma()]);
+    let scan = observe(&room(), truth, &mut StdRng::seed_from_u64(4), 0.005);
+    let report = slam.update(&scan);
+    let w: Vec<f64> = slam.particles().iter().map(|p| p.log_weight).collect();
+    assert!(w[2] > w[1] + 1.0 && w[1] > w[0], "log-weights far, near, true: {w:?}");
+    assert_eq!(slam.best, 2, "the best particle is the one with the largest weight");
+    assert!(report.num_matched() >= 4, "{report:?}");
+    let error = (slam.pose().x - truth.x).hypot(slam.pose().y - truth.y);
+    assert!(error < 0.05, "best pose {:?}", slam.pose());
+}
+
+/// An observation of a wall that is in no particle's map adds the same new-feature likelihood
+/// to every particle, whatever their pose covariances: the differences of the log-weights are
+/// those of the scan without it.
+#[test]
+fn an_observation_no_particle_pairs_changes_no_relative_weight() {
+    let truth = Pose2::new(2.0, 0.0, -0.2);
+    let poses = [truth, Pose2::new(2.03, -0.02, -0.21), Pose2::new(1.97, 0.02, -0.19)];
+    let sigmas = [small_sigma(), small_sigma() * 4.0, small_sigma() * 0.25];
+    let scan = observe(&room(), truth, &mut StdRng::seed_from_u64(9), 0.005);
+    let mut with_unknown = scan.clone();
+    // A wall 1 m inside the room, in no map.
+    let unknown =
+        observe(&[[Point2::new(5.0, -1.5), Point2::new(5.0, 2.5)]], truth, &mut StdRng::seed_from_u64(1), 0.005);
+    with_unknown.segments.extend(unknown.segments);
+    let differences = |scan: &Extraction| {
+        let mut slam = in_known_room(&poses, &sigmas);
+        slam.update(scan);
+        let w: Vec<f64> = slam.particles().iter().map(|p| p.log_weight).collect();
+        [w[1] - w[0], w[2] - w[0]]
+    };
+    let (a, b) = (differences(&scan), differences(&with_unknown));
+    assert!((a[0] - b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9, "without {a:?}, with {b:?}");
+}
+
+/// Resampling happens only when N_eff falls below N/2: not at N_eff = 0.6 N, and at 0.4 N.
+#[test]
+fn resampling_only_below_half_the_particle_count() {
+    let mut slam = run(config(10, 2), 3);
+    let set = |slam: &mut ParticleSlam, heavy: usize| {
+        // `heavy` particles of weight 1, the rest 0: N_eff = heavy.
+        for (i, p) in slam.particles.iter_mut().enumerate() {
+            p.log_weight = if i < heavy { 0.0 } else { f64::NEG_INFINITY };
+        }
+    };
+    set(&mut slam, 6);
+    let r = slam.resamplings();
+    let w = slam.weights();
+    slam.resample_if_degenerate(&w);
+    assert_eq!(slam.resamplings(), r, "resampled at N_eff = 6 of 10");
+    set(&mut slam, 4);
+    let w = slam.weights();
+    slam.resample_if_degenerate(&w);
+    assert_eq!(slam.resamplings(), r + 1, "did not resample at N_eff = 4 of 10");
+}
