@@ -18,28 +18,108 @@ fn wall_report(run: &RunResult) -> String {
     s
 }
 
+/// One line of the run's figures against the floors of issue 4 (all chains closed, precision
+/// ≥ 0.97, recall ≥ 0.95, no ghost, ATE ≤ 0.05 m), and whether it meets them all.
+fn against_floors(label: &str, run: &RunResult) -> (String, bool) {
+    let m = &verdict(run).map;
+    let ate = verdict(run).ate_rmse.unwrap_or(f64::INFINITY);
+    let line = format!(
+        "{label}: ended {}, precision {:.3} (≥ 0.97), recall {:.3} (≥ 0.95), ghosts {} (0), ATE RMSE {ate:.3} m (≤ 0.05 m)",
+        run.ended, m.precision, m.recall, m.ghost_segments
+    );
+    let met = run.ended == EndReason::AllChainsClosed
+        && m.precision >= 0.97
+        && m.recall >= 0.95
+        && m.ghost_segments == 0
+        && ate <= 0.05;
+    (line, met)
+}
+
 #[test]
 fn full_ekf_explores_and_closes_every_bundled_world() {
     let mut failures = Vec::new();
     for name in WORLDS {
         for seed in SEEDS {
             let run = explore(name, seed, FilterKind::Full);
-            let m = &verdict(&run).map;
-            let ate = verdict(&run).ate_rmse.unwrap_or(f64::INFINITY);
-            let line = format!(
-                "{name} seed {seed}: ended {}, precision {:.3} (≥ 0.97), recall {:.3} (≥ 0.95), ghosts {} (0), ATE RMSE {ate:.3} m (≤ 0.05 m)",
-                run.ended, m.precision, m.recall, m.ghost_segments
-            );
+            let (line, met) = against_floors(&format!("{name} seed {seed}"), &run);
             println!("{line}");
-            if run.ended != EndReason::AllChainsClosed
-                || m.precision < 0.97
-                || m.recall < 0.95
-                || m.ghost_segments > 0
-                || ate > 0.05
-            {
+            if !met {
                 failures.push(format!("{line}\n{}", wall_report(&run)));
             }
         }
     }
     assert!(failures.is_empty(), "runs below the floors:\n{}", failures.join("\n"));
+}
+
+#[test]
+fn narrow_door_closes_both_jambs_of_its_thick_wall() {
+    // Seeds 1 and 3 once ended `no_reachable_open_ends` with every wall mapped: each face of the
+    // 0.15 m wall meets its twin at the door (a jamb too short to extract) and at the outer wall,
+    // and only the nearer of the two pairs was joined, leaving the door's jamb ends open.
+    for seed in [1, 3] {
+        let run = explore("narrow_door", seed, FilterKind::Full);
+        let m = &verdict(&run).map;
+        assert_eq!(
+            run.ended,
+            EndReason::AllChainsClosed,
+            "narrow_door seed {seed}: ended {} (precision {:.3}, recall {:.3})\n{}",
+            run.ended,
+            m.precision,
+            m.recall,
+            wall_report(&run)
+        );
+        assert!(
+            m.precision >= 0.97 && m.recall >= 0.95 && m.ghost_segments == 0,
+            "narrow_door seed {seed}\n{}",
+            wall_report(&run)
+        );
+    }
+}
+
+#[test]
+fn thin_offices_passes_its_thin_wall_doors_and_maps_no_segment_across_them() {
+    // Seed 12 once ended `stuck` in a 1.0 m door (a thin wall's tip against the front corner,
+    // the back-off driving into it); seed 8 mapped the corridor wall as one segment across its
+    // three doors (precision 0.966); seed 1, with that fixed, ended `no_reachable_open_ends`
+    // with the office side of a door's tips unseen.
+    for seed in [1, 8, 12] {
+        let run = explore("thin_offices", seed, FilterKind::Full);
+        let m = &verdict(&run).map;
+        let ate = verdict(&run).ate_rmse.unwrap_or(f64::INFINITY);
+        let line = format!(
+            "thin_offices seed {seed}: ended {}, precision {:.3}, recall {:.3}, ghosts {}, ATE {ate:.3} m",
+            run.ended, m.precision, m.recall, m.ghost_segments
+        );
+        assert!(
+            run.ended == EndReason::AllChainsClosed
+                && m.precision >= 0.97
+                && m.recall >= 0.95
+                && m.ghost_segments == 0
+                && ate <= 0.05,
+            "{line}\n{}",
+            wall_report(&run)
+        );
+    }
+}
+
+#[test]
+fn generated_floors_close_their_wall_pieces_blunt_corners_and_thin_wall_tips() {
+    // Generated `mixed` floors (`smartrob generate --kind mixed --seed N`), run seed 1. Seed 1
+    // once ended `no_reachable_open_ends` at an island's 17° vertex (too blunt for a corner at
+    // the old 20°), seed 5 at two pieces of thick wall between doors (their two faces joined at
+    // both jambs, yet not counted closed), seed 3 `stuck` with a thin wall's tip, seen end-on
+    // and so invisible to the scanners, against the body's front.
+    use smartrob_explore::{run_exploration, RunConfig};
+    use smartrob_sim::generate::{generate_world, GenerateConfig, WorldKind};
+    let mut failures = Vec::new();
+    for world_seed in [1, 3, 5] {
+        let (_, world) = generate_world(&GenerateConfig::new(WorldKind::Mixed, world_seed)).unwrap();
+        let run = run_exploration(&world, &RunConfig::new(1, FilterKind::Full), &mut |_, _| {}).unwrap();
+        let (line, met) = against_floors(&format!("generated mixed {world_seed}"), &run);
+        println!("{line}");
+        if !met {
+            failures.push(format!("{line}\n{}", wall_report(&run)));
+        }
+    }
+    assert!(failures.is_empty(), "generated floors below the floors:\n{}", failures.join("\n"));
 }

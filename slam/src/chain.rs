@@ -8,6 +8,18 @@
 //!   [`ChainConfig::min_corner_angle`]) near an endpoint of both segments: within
 //!   [`ChainConfig::link_tolerance`] when an extracted corner linked them, within the tighter
 //!   [`ChainConfig::corner_tolerance`] on geometry alone. Both ends are joined.
+//! - **Shallow continuation**: lines at less than [`ChainConfig::min_corner_angle`] (where their
+//!   intersection is too uncertain to place a corner) whose ends lie within
+//!   [`ChainConfig::corner_tolerance`] of each other, each end within
+//!   [`ChainConfig::continuation_offset`] of the other's line, the segments running away from
+//!   each other: one contour bending slightly (a blunt vertex of a polygon, a wall seen as two
+//!   pieces), the short stretch between them too short to extract and too narrow to explore.
+//!   Both ends are joined.
+//! - **Shallow overlap**: an end that nothing above joined, lying on another segment (within
+//!   [`ChainConfig::continuation_offset`] of it, farther than that inside its ends) whose line is less than
+//!   [`ChainConfig::min_corner_angle`] from its own: the same contour fitted twice across a
+//!   blunt vertex, the pieces overlapping instead of meeting. Only this end is joined, as at a
+//!   T-junction.
 //! - **T-junction**: the intersection lies within [`ChainConfig::corner_tolerance`] of the end
 //!   and inside the other segment (between its ends), at the same least angle: a wall that ends
 //!   against the side of another (the faces of a dividing wall meeting the outer wall). Only
@@ -18,7 +30,8 @@
 //!   [`ChainConfig::corner_tolerance`] along the line): the two faces of a wall too thin for the
 //!   end face (a door jamb) to be extracted as a segment of its own. Both ends are joined. The gap
 //!   between them is narrower than the extractor's shortest segment and than any robot: there is
-//!   nothing to explore there.
+//!   nothing to explore there. A pair of faces may join at both ends (a piece of wall between
+//!   two doors, or a face from a door to the outer wall beside its twin).
 //!
 //! - **Thin-wall tip** (a zero-thickness wall: one line seen from both sides): an end with none
 //!   of the joins above is a *turn-around junction* of the contour — the contour comes along one
@@ -64,16 +77,25 @@ pub struct ChainConfig {
     pub corner_tolerance: f64,
     /// The same when an extracted corner linked the two lines, metres (default 0.6).
     pub link_tolerance: f64,
-    /// Smallest angle between two joined lines, radians (default 20°).
+    /// Smallest angle between two lines joined at their intersection, radians (default 10°; at
+    /// 20°, the 13–20° vertices of generated furniture and islands stayed open, their corners
+    /// being too short to extract). Below it, ends join as a shallow continuation.
     pub min_corner_angle: f64,
+    /// Largest distance of each end of a shallow continuation from the other's line, metres
+    /// (default 0.08: the ends at 10–20° vertices lie 0.02–0.06 m off, the side step of a jog
+    /// in a wall more than 0.1 m).
+    pub continuation_offset: f64,
     /// Lines with fewer observations are left out of chains (default 2: a line seen once is
     /// not yet a contour).
     pub min_observations: u32,
     /// Largest angle between the two faces of a thin wall, radians (default 5°).
     pub max_parallel_angle: f64,
     /// Largest distance between the two faces of a thin wall whose ends are joined, metres
-    /// (default 0.25: the extractor's shortest segment; the end face of a thicker wall is long
-    /// enough to be extracted, and joins the faces at two corners).
+    /// (default 0.35: the extractor's shortest segment, 0.25 m, and a margin, since the
+    /// extracted part of an end face falls short of its corners; the end face of a thicker wall
+    /// is long enough to be extracted, and joins the faces at two corners. At 0.25, the 0.25 m
+    /// walls of generated floors kept their door jambs open: 2 of 24 generated worlds closed,
+    /// 6 at 0.35).
     pub max_wall_thickness: f64,
     /// Smallest distance between the two faces of a thin wall, metres (default 0.05: closer
     /// parallel segments are two estimates of one wall, not two faces).
@@ -106,10 +128,11 @@ impl Default for ChainConfig {
         ChainConfig {
             corner_tolerance: 0.3,
             link_tolerance: 0.6,
-            min_corner_angle: 20f64.to_radians(),
+            min_corner_angle: 10f64.to_radians(),
+            continuation_offset: 0.08,
             min_observations: 2,
             max_parallel_angle: 5f64.to_radians(),
-            max_wall_thickness: 0.25,
+            max_wall_thickness: 0.35,
             min_wall_thickness: 0.05,
             min_contour_segment: 0.45,
             thin_tip_tolerance: 0.3,
@@ -182,6 +205,7 @@ pub fn build_chains_with_sides(
     // End-to-end joins (corners, thin-wall ends) and ends joined to the side of another segment.
     let mut joins: Vec<(End, End)> = Vec::new();
     let mut tees: Vec<(End, usize)> = Vec::new();
+    let mut overlaps: Vec<(End, usize)> = Vec::new();
     let sin_min = config.min_corner_angle.sin();
     let reach = config.link_tolerance.max(config.corner_tolerance).max(config.max_wall_thickness);
     for a in 0..n {
@@ -197,13 +221,23 @@ pub fn build_chains_with_sides(
                 Some(Junction::Tee { end, of_first: true }) => tees.push(((a, end), b)),
                 Some(Junction::Tee { end, of_first: false }) => tees.push(((b, end), a)),
                 None => {
-                    if let Some((ea, eb)) = thin_wall_end(la, lb, config) {
+                    for (ea, eb) in thin_wall_ends(la, lb, config).into_iter().flatten() {
                         joins.push(((a, ea), (b, eb)));
+                    }
+                    if let Some((ea, eb)) = shallow_continuation(la, lb, config) {
+                        joins.push(((a, ea), (b, eb)));
+                    }
+                    for (end, of_first) in shallow_overlaps(la, lb, config) {
+                        overlaps.push(if of_first { ((a, end), b) } else { ((b, end), a) });
                     }
                 }
             }
         }
     }
+
+    // A shallow overlap counts only for an end that nothing else joined.
+    let joined: BTreeSet<End> = joins.iter().flat_map(|&(x, y)| [x, y]).chain(tees.iter().map(|&(e, _)| e)).collect();
+    tees.extend(overlaps.into_iter().filter(|(end, _)| !joined.contains(end)));
 
     // Components by union-find.
     let mut parent: Vec<usize> = (0..n).collect();
@@ -243,14 +277,12 @@ pub fn build_chains_with_sides(
             continue;
         }
         let mut open_ends = Vec::new();
-        let mut tips = 0;
         for &i in &members {
             for (end, joined) in neighbours[i].iter().enumerate() {
                 if joined.is_empty() && !against_side[i][end] {
                     let line = kept[i];
                     if sides.both_sides_near(line, end, config.thin_tip_tolerance) {
-                        tips += 1;
-                        continue;
+                        continue; // a closed thin-wall tip
                     }
                     let (point, other) = (line.segment[end], line.segment[1 - end]);
                     let outward =
@@ -263,7 +295,9 @@ pub fn build_chains_with_sides(
         chains.push(Chain {
             id: kept[members[0]].id.0,
             lines: order.into_iter().map(|i| kept[i].id).collect(),
-            closed: open_ends.is_empty() && (members.len() >= 3 || tips > 0),
+            // Every end joined: a cycle, a thin wall's tips, or the two faces of a piece of
+            // thick wall joined at both its jambs.
+            closed: open_ends.is_empty(),
             open_ends,
         });
     }
@@ -378,9 +412,29 @@ impl SideCoverage {
     /// (0: the end with the smaller abscissa, as in [`MapLine::segment`]).
     #[must_use]
     pub fn both_sides_near(&self, line: &MapLine, end: usize, tolerance: f64) -> bool {
-        let Some(sides) = self.lines.get(&line.id) else { return false };
+        self.seen_near(line, end, tolerance).is_some_and(|seen| seen.iter().all(|&s| s))
+    }
+
+    /// When exactly one side of `line` was seen within `tolerance` of its end `end`: the unit
+    /// normal (map frame) pointing to the other, unseen side. Where to look from to close a
+    /// thin-wall tip (the explorer's goal for it).
+    #[must_use]
+    pub fn unseen_side_near(&self, line: &MapLine, end: usize, tolerance: f64) -> Option<Vector2<f64>> {
+        let seen = self.seen_near(line, end, tolerance)?;
+        let normal = self.lines.get(&line.id)?.normal;
+        match seen {
+            [true, false] => Some(-normal),
+            [false, true] => Some(normal),
+            _ => None,
+        }
+    }
+
+    /// Per side (0: where the recorded normal points), whether it was seen within `tolerance`
+    /// of the end; `None` for a line with no record.
+    fn seen_near(&self, line: &MapLine, end: usize, tolerance: f64) -> Option<[bool; 2]> {
+        let sides = self.lines.get(&line.id)?;
         let s_end = line.line.abscissa(line.segment[end]);
-        sides.seen.iter().all(|seen| {
+        Some(sides.seen.map(|seen| {
             seen.is_some_and(|[lo, hi]| {
                 let (a, b) = (line.line.abscissa(lo), line.line.abscissa(hi));
                 let (a, b) = (a.min(b), a.max(b));
@@ -390,7 +444,7 @@ impl SideCoverage {
                     b >= s_end - tolerance
                 }
             })
-        })
+        }))
     }
 }
 
@@ -468,15 +522,17 @@ fn inside(l: &MapLine, point: Point2<f64>) -> bool {
 }
 
 /// The ends of `a` and `b` that are the two faces' ends of one thin wall (see the module
-/// documentation).
-fn thin_wall_end(a: &MapLine, b: &MapLine, config: &ChainConfig) -> Option<(usize, usize)> {
+/// documentation): for each end of `a`, the nearest end of `b` beside it, if any. A piece of
+/// wall between two doors has a jamb at each end, and a face running from a door to the outer
+/// wall meets its twin at both ends: every such pair is joined, not only the nearest one.
+fn thin_wall_ends(a: &MapLine, b: &MapLine, config: &ChainConfig) -> [Option<(usize, usize)>; 2] {
     let (da, db) = (a.line.direction(), b.line.direction());
     let cos = da.dot(&db);
     if cos.abs() < config.max_parallel_angle.cos() {
-        return None;
+        return [None, None];
     }
-    let mut best: Option<(f64, (usize, usize))> = None;
-    for ea in 0..2 {
+    let mut best: [Option<(f64, (usize, usize))>; 2] = [None, None];
+    for (ea, best) in best.iter_mut().enumerate() {
         for eb in 0..2 {
             let (pa, pb) = (a.segment[ea], b.segment[eb]);
             // Each face runs away from its end in the same direction.
@@ -489,11 +545,61 @@ fn thin_wall_end(a: &MapLine, b: &MapLine, config: &ChainConfig) -> Option<(usiz
             let across = [a.line.signed_distance(pb).abs(), b.line.signed_distance(pa).abs()];
             let thick = across.iter().all(|&d| d >= config.min_wall_thickness && d <= config.max_wall_thickness);
             if thick && along <= config.corner_tolerance && best.is_none_or(|(d, _)| offset.norm() < d) {
-                best = Some((offset.norm(), (ea, eb)));
+                *best = Some((offset.norm(), (ea, eb)));
+            }
+        }
+    }
+    // The two ends of `a` never pick the same end of `b`: from its two ends, `a` runs in
+    // opposite directions, and only one of them is the way `b` runs from a given end.
+    best.map(|pair| pair.map(|(_, ends)| ends))
+}
+
+/// The ends of `a` and `b` that continue one contour at a shallow angle (module documentation).
+fn shallow_continuation(a: &MapLine, b: &MapLine, config: &ChainConfig) -> Option<(usize, usize)> {
+    if a.line.direction().dot(&b.line.direction()).abs() < config.min_corner_angle.cos() {
+        return None;
+    }
+    let mut best: Option<(f64, (usize, usize))> = None;
+    for ea in 0..2 {
+        for eb in 0..2 {
+            let (pa, pb) = (a.segment[ea], b.segment[eb]);
+            // The segments run away from each other from these ends.
+            let (ua, ub) = (a.segment[1 - ea] - pa, b.segment[1 - eb] - pb);
+            let gap = (pb - pa).norm();
+            if ua.dot(&ub) >= 0.0 || gap > config.corner_tolerance {
+                continue;
+            }
+            let off = a.line.signed_distance(pb).abs().max(b.line.signed_distance(pa).abs());
+            if off <= config.continuation_offset && best.is_none_or(|(d, _)| gap < d) {
+                best = Some((gap, (ea, eb)));
             }
         }
     }
     best.map(|(_, ends)| ends)
+}
+
+/// The ends of `a` (`true`) or `b` (`false`) that lie on the other segment at a shallow angle
+/// (module documentation): within [`ChainConfig::continuation_offset`] of it and farther than
+/// that inside its ends, the lines less than [`ChainConfig::min_corner_angle`] apart.
+fn shallow_overlaps(a: &MapLine, b: &MapLine, config: &ChainConfig) -> Vec<(usize, bool)> {
+    if a.line.direction().dot(&b.line.direction()).abs() < config.min_corner_angle.cos() {
+        return Vec::new();
+    }
+    let mut found = Vec::new();
+    for (this, other, of_first) in [(a, b, true), (b, a, false)] {
+        for end in 0..2 {
+            let p = this.segment[end];
+            // Well inside the other (more than the offset from its ends): two estimates of one
+            // wall ending together are not one contour's overlapping pieces.
+            let extent = SegmentExtent::of_points(other.line, other.segment[0], other.segment[1]);
+            let s = other.line.abscissa(p);
+            let within = s > extent.start + config.continuation_offset && s < extent.end - config.continuation_offset;
+            if within && other.line.signed_distance(p).abs() <= config.continuation_offset {
+                found.push((end, of_first));
+            }
+        }
+    }
+    found
 }
 
 /// The end of the segment within `tolerance` of `corner` along the line (on either side).
@@ -605,8 +711,11 @@ mod tests {
     fn parallel_and_collinear_segments_are_not_joined_and_rare_lines_are_left_out() {
         let mut lines = vec![
             segment(0, (0.0, 0.0), (2.0, 0.0)),
-            segment(1, (2.2, 0.0), (4.0, 0.0)),
-            segment(2, (0.0, 0.3), (2.0, 0.3)),
+            // Collinear, a gap longer than the corner tolerance (a 0.2 m gap joins: see
+            // `blunt_vertex_joins_as_a_shallow_continuation`).
+            segment(1, (2.4, 0.0), (4.0, 0.0)),
+            // Parallel, farther off than the thickest wall whose end face may go unextracted.
+            segment(2, (0.0, 0.5), (2.0, 0.5)),
         ];
         let chains = build_chains(&lines, &[], &ChainConfig::default());
         assert_eq!(chains.len(), 3);
@@ -666,14 +775,74 @@ mod tests {
         assert_eq!(build_chains(&lines, &[], &config).len(), 2);
     }
 
+    /// A convex polygon with one blunt vertex turning by `turn_deg`, its two sides stopping
+    /// `short` before the vertex (as extracted segments stop short of a corner too blunt to fit).
+    fn polygon_with_blunt_vertex(turn_deg: f64, short: f64) -> Vec<MapLine> {
+        let turn = turn_deg.to_radians();
+        // Base 0-1 along x, vertex v at (2, 0) turning up by `turn`, then on to w.
+        let v = (2.0, 0.0);
+        let w = (v.0 + 2.0 * turn.cos(), v.1 + 2.0 * turn.sin());
+        let before = (v.0 - short, v.1);
+        let after = (v.0 + short * turn.cos(), v.1 + short * turn.sin());
+        vec![
+            segment(0, (0.1, 0.0), before),
+            segment(1, after, (w.0 - 0.1 * turn.cos(), w.1 - 0.1 * turn.sin())),
+            segment(2, (w.0 - 0.05, w.1 + 0.1), (0.1, 2.0)),
+            segment(3, (0.0, 1.9), (0.0, 0.1)),
+        ]
+    }
+
+    #[test]
+    fn blunt_vertex_joins_as_a_shallow_continuation() {
+        let config = ChainConfig::default();
+        for turn in [3.0, 8.0, 12.0, 15.0, 19.0] {
+            let chains = build_chains(&polygon_with_blunt_vertex(turn, 0.14), &[], &config);
+            assert!(chains.len() == 1 && chains[0].closed, "turn {turn}°: {chains:#?}");
+        }
+        // Sides stopping farther from the vertex than the corner tolerance stay open: something
+        // may be there.
+        for turn in [5.0, 15.0] {
+            let wide = build_chains(&polygon_with_blunt_vertex(turn, 0.35), &[], &config);
+            assert_eq!(wide[0].open_ends.len(), 2, "turn {turn}°: {wide:#?}");
+        }
+        // A jog: nearly parallel pieces whose ends are 0.15 m apart across the lines.
+        let jog = [segment(0, (0.0, 0.0), (-2.0, 0.0)), segment(1, (0.05, 0.15), (2.0, 0.15))];
+        let chains = build_chains(&jog, &[], &config);
+        assert_eq!(chains.iter().map(|c| c.open_ends.len()).sum::<usize>(), 4, "{chains:#?}");
+        // Two estimates of one wall, shifted along it: one piece of contour with its two ends
+        // open; ending together, not joined (each end stays open).
+        let overlap = [segment(0, (0.0, 0.0), (2.0, 0.0)), segment(1, (0.1, 0.02), (2.1, 0.04))];
+        let chains = build_chains(&overlap, &[], &config);
+        assert!(chains.len() == 1 && chains[0].open_ends.len() == 2, "{chains:#?}");
+        let together = [segment(0, (0.0, 0.0), (2.0, 0.0)), segment(1, (0.0, 0.02), (2.0, 0.04))];
+        let chains = build_chains(&together, &[], &config);
+        assert_eq!(chains.iter().map(|c| c.open_ends.len()).sum::<usize>(), 4, "{chains:#?}");
+        // Pieces fitted across a blunt vertex overlap instead of meeting: joined where each
+        // lies on the other.
+        for turn in [3.0, 8.0] {
+            let chains = build_chains(&polygon_with_blunt_vertex(turn, -0.12), &[], &config);
+            assert!(chains.len() == 1 && chains[0].closed, "overlap at {turn}°: {chains:#?}");
+        }
+        // One wall seen as two collinear pieces, 0.2 m apart: joined.
+        let pieces = [segment(0, (0.0, 0.0), (2.0, 0.0)), segment(1, (2.2, 0.0), (4.0, 0.0))];
+        let chains = build_chains(&pieces, &[], &config);
+        assert!(chains.len() == 1 && chains[0].open_ends.len() == 2, "{chains:#?}");
+    }
+
     #[test]
     fn thin_wall_ends_need_parallel_faces_side_by_side_and_a_thin_gap() {
         let config = ChainConfig::default();
         let open =
             |lines: &[MapLine]| -> usize { build_chains(lines, &[], &config).iter().map(|c| c.open_ends.len()).sum() };
         // Faces 0.2 m apart, ends beside each other: the jamb ends are joined.
-        let jamb = [segment(0, (0.0, 0.0), (0.0, 2.0)), segment(1, (0.2, 0.03), (0.2, 2.0))];
+        let jamb = [segment(0, (0.0, 0.0), (0.0, 2.0)), segment(1, (0.2, 0.03), (0.2, 2.6))];
         assert_eq!(open(&jamb), 2);
+        // A piece of thick wall between two doors: a jamb at each end, both joined (a closed
+        // chain of two faces, once the corners elsewhere are known: here no end is left open).
+        let piece = [segment(0, (0.0, 0.0), (0.0, 2.0)), segment(1, (0.15, 0.02), (0.15, 1.98))];
+        assert_eq!(open(&piece), 0);
+        let chains = build_chains(&piece, &[], &config);
+        assert!(chains.len() == 1 && chains[0].closed, "a piece of wall is a closed contour: {chains:#?}");
         // Ends 0.5 m apart along the wall: not one wall end.
         let staggered = [segment(0, (0.0, 0.0), (0.0, 2.0)), segment(1, (0.2, 0.5), (0.2, 2.6))];
         assert_eq!(open(&staggered), 4);
@@ -747,18 +916,27 @@ mod tests {
             !open.is_empty()
         };
         let mut sides = SideCoverage::default();
+        let tolerance = config.thin_tip_tolerance;
         assert!(open_at_tip(&sides), "nothing seen: the tip is open");
+        assert_eq!(sides.unseen_side_near(partition, tip_end, tolerance), None, "no side seen: none to name");
         // One side all along, up to the tip: still open (the wall may go on behind).
         see(&mut sides, partition, 1.0, Point2::new(0.1, 0.0), Point2::new(3.0, 0.0));
-        assert!(!sides.both_sides_near(partition, tip_end, config.thin_tip_tolerance));
+        assert!(!sides.both_sides_near(partition, tip_end, tolerance));
         assert!(open_at_tip(&sides), "one side seen: the tip is open");
+        // The unseen side is the other one: where to look from.
+        let unseen = sides.unseen_side_near(partition, tip_end, tolerance).expect("one side seen");
+        assert!((unseen + partition.line.normal()).norm() < 1e-12, "{unseen:?}");
         // The other side, but only up to 0.5 m short of the tip: still open.
         see(&mut sides, partition, -1.0, Point2::new(0.3, 0.0), Point2::new(2.5, 0.0));
         assert!(open_at_tip(&sides), "other side not near the tip: open");
+        assert!(sides
+            .unseen_side_near(partition, tip_end, tolerance)
+            .is_some_and(|n| (n + partition.line.normal()).norm() < 1e-12));
         // The other side up to 0.2 m of the tip: closed.
         see(&mut sides, partition, -1.0, Point2::new(2.0, 0.0), Point2::new(2.8, 0.0));
-        assert!(sides.both_sides_near(partition, tip_end, config.thin_tip_tolerance));
+        assert!(sides.both_sides_near(partition, tip_end, tolerance));
         assert!(!open_at_tip(&sides), "both sides near the tip: closed");
+        assert_eq!(sides.unseen_side_near(partition, tip_end, tolerance), None, "both seen: none unseen");
         // The end at the outer wall is a T-junction, not a tip: the other end needs no sides.
         assert!(!sides.both_sides_near(partition, 1 - tip_end, 0.0) || partition.segment[1 - tip_end].x < 0.2);
         // Without side coverage the old rule holds.

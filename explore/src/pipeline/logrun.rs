@@ -109,7 +109,9 @@ impl Default for LogRunConfig {
             extraction: ExtractionConfig { min_length: 0.5, min_points: 5, ..ExtractionConfig::default() },
             slam: SlamConfig {
                 new_lines: NewLineConfig { min_length: 1.0 },
-                gating: GatingConfig { probability: 0.99, ..GatingConfig::default() },
+                // No cap on unseen support gaps: what the search saw (the cap came after it, for
+                // the simulated worlds' thin-wall doors, and is not yet searched on the logs).
+                gating: GatingConfig { probability: 0.99, max_support_gap: f64::INFINITY, ..GatingConfig::default() },
                 merge: MergeConfig { probability: 0.95, ..MergeConfig::default() },
                 recovery: RecoveryConfig { sigma: Some([0.2, 0.2, 20f64.to_radians()]), ..RecoveryConfig::default() },
                 ..SlamConfig::default()
@@ -123,6 +125,34 @@ impl Default for LogRunConfig {
             odometry_calibration_gain: 0.1,
             odometry_sign_from_velocity: true,
             steps: None,
+        }
+    }
+}
+
+impl LogRunConfig {
+    /// The hand-searched settings that `smartrob tune` started from before it chose
+    /// [`LogRunConfig::default`]: the default with an update every 0.05 rad (2.9°) turned, the
+    /// odometry's translational σ at 0.05 m/m, no odometry self-calibration (gain 0), new lines
+    /// only from segments of at least 0.6 m, and the merge test at 0.99; every other value as in
+    /// the default. Their hand search looked at all three benchmark logs, Freiburg 079 included,
+    /// so an error on fr079 with these settings is not a validation figure. The start of
+    /// `smartrob tune --start hand`.
+    #[must_use]
+    pub fn hand_searched() -> Self {
+        let default = LogRunConfig::default();
+        LogRunConfig {
+            log: LogOptions {
+                odometry_noise: OdometryNoiseModel { sigma_per_metre: 0.05, ..REAL_LOG_ODOMETRY_NOISE },
+                ..default.log
+            },
+            slam: SlamConfig {
+                new_lines: NewLineConfig { min_length: 0.6 },
+                merge: MergeConfig { probability: 0.99, ..default.slam.merge },
+                ..default.slam
+            },
+            update_angle: 0.05,
+            odometry_calibration_gain: 0.0,
+            ..default
         }
     }
 }
@@ -157,7 +187,7 @@ impl LogRunConfig {
     /// A recorded log's `compensation` comes from its `PARAM`s.
     fn pipeline(&self, recorded: Option<SensorCompensation>) -> PipelineConfig {
         if let Some(compensation) = recorded {
-            let slam = SlamConfig { filter: self.slam.filter, ..SlamConfig::default() };
+            let slam = super::run::simulated_slam(self.slam.filter);
             compensation.pipeline(ExtractionConfig::default(), slam, true)
         } else {
             PipelineConfig {
@@ -174,6 +204,7 @@ impl LogRunConfig {
                 }),
                 odometry: Some(OdometryPreprocessor::new(self.odometry_latency, self.odometry_calibration_gain)),
                 extra_odometry_noise: None,
+                range_calibration: None,
                 keep_scan_points: true,
             }
         }

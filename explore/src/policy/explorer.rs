@@ -194,10 +194,24 @@ pub struct ExplorerConfig {
     pub caution_half_width: f64,
     /// ... speed, m/s (default 0.15).
     pub caution_speed: f64,
+    /// The controller also keeps clear of the map's segments within this distance of the robot
+    /// centre, m (default 1.0; 0 turns it off). A zero-thickness wall seen end-on returns no
+    /// beam, so a robot turning round a thin wall's tip, or passing a door beside it, does not
+    /// see the tip it is about to touch: every run of 200 generated floors that ended `stuck`
+    /// ended with a thin wall's tip against the body's front. The map has the wall from when
+    /// it was seen from the side.
+    pub map_obstacle_range: f64,
+    /// ... sampled this densely along each segment, m (default 0.05).
+    pub map_obstacle_spacing: f64,
     /// The goal near an open end lies this far beyond it, m (default 0.6) ...
     pub goal_beyond_end: f64,
     /// ... and any free cell within this of it will do, m (default 0.9).
     pub goal_radius: f64,
+    /// A thin-wall tip seen from one side only is looked at from a goal this far from the tip
+    /// on the unseen side, m (default 0.8; where no path leads there, the goal beyond the end) ...
+    pub tip_goal_distance: f64,
+    /// ... reached within this, m (default 0.3).
+    pub tip_goal_radius: f64,
     /// Open ends this close to a set-aside one are set aside too, m (default 0.5).
     pub set_aside_radius: f64,
     /// After a contour closes, its open ends this close to where it was joined are set aside, m
@@ -264,8 +278,12 @@ impl Default for ExplorerConfig {
             caution_range: 1.2,
             caution_half_width: 0.9,
             caution_speed: 0.15,
+            map_obstacle_range: 1.0,
+            map_obstacle_spacing: 0.05,
             goal_beyond_end: 0.6,
             goal_radius: 0.9,
+            tip_goal_distance: 0.8,
+            tip_goal_radius: 0.3,
             set_aside_radius: 0.5,
             joined_radius: 1.0,
             keyframe_distance: 0.3,
@@ -346,6 +364,8 @@ pub struct Explorer {
     sides: SideCoverage,
     /// Scratch buffer: this step's scan points in the map frame.
     points_in_map: Vec<Point2<f64>>,
+    /// Scratch buffer: this step's scan points and the nearby map segments' samples, robot frame.
+    points_for_control: Vec<Point2<f64>>,
     /// Wall following is turning away from an obstacle ahead (until the front is clear by the
     /// stop distance and the turn hysteresis).
     turning_away: bool,
@@ -372,6 +392,7 @@ impl Explorer {
             mode: Mode::FindWall,
             sides: SideCoverage::default(),
             points_in_map: Vec::new(),
+            points_for_control: Vec::new(),
             no_wait_until: f64::NEG_INFINITY,
             turning_away: false,
             grid: OccupancyGrid::empty(config.grid_resolution),
@@ -417,6 +438,21 @@ impl Explorer {
         }
     }
 
+    /// Where the explorer is heading, map frame: the end of the path planned to an open end
+    /// while it travels there (also while it backs off or waits on the way); `None` while it
+    /// finds or follows a wall and once it is done.
+    #[must_use]
+    pub fn goal(&self) -> Option<Point2<f64>> {
+        fn of(mode: &Mode) -> Option<Point2<f64>> {
+            match mode {
+                Mode::Travel { path, .. } => path.last().copied(),
+                Mode::Backoff { resume, .. } | Mode::Wait { resume, .. } => of(resume),
+                Mode::FindWall | Mode::Follow { .. } | Mode::Done(_) => None,
+            }
+        }
+        of(&self.mode)
+    }
+
     /// One control step: the time, the bumper, the scan points of this step (robot frame), and
     /// the SLAM estimate and map of this update. Returns the command for the next period.
     pub fn step(&mut self, time: f64, bumper: bool, points_in_robot: &[Point2<f64>], map: &MapSnapshot) -> Twist {
@@ -436,7 +472,8 @@ impl Explorer {
             return Twist::default();
         }
 
-        let scan = ScanView::new(points_in_robot, &c, self.body);
+        self.gather_control_points(pose, points_in_robot, map);
+        let scan = ScanView::new(&self.points_for_control, &c, self.body);
         if bumper && !matches!(self.mode, Mode::Backoff { .. }) {
             self.stats.bumps += 1;
             let resume = match std::mem::replace(&mut self.mode, Mode::FindWall) {
@@ -444,9 +481,16 @@ impl Explorer {
                 Mode::Wait { resume, .. } => resume,
                 other => Box::new(other),
             };
-            // Back away from the side the contact is on: forward when something is closer
-            // behind than ahead (pushed from behind, or against a wall while backing).
-            let direction = if scan.rear_clearance < scan.front_clearance { 1.0 } else { -1.0 };
+            // Back away from the contact: the point nearest the body's outline. Forward when it
+            // is behind the axle (pushed from behind, or against a wall while backing); back
+            // when it is ahead, also where it touches a front corner from the side (a thin
+            // wall's tip in a door), which the clearances within the body's width miss.
+            let direction = match scan.contact_ahead {
+                Some(true) => -1.0,
+                Some(false) => 1.0,
+                None if scan.rear_clearance < scan.front_clearance => 1.0,
+                None => -1.0,
+            };
             self.mode = Mode::Backoff {
                 until: time + c.backoff_time,
                 turn_until: time + c.backoff_time + c.backoff_turn_time,
@@ -633,6 +677,38 @@ impl Explorer {
         self.stats.blacklisted.push(Blacklisted { point: [point.x, point.y], reason: reason.to_string() });
     }
 
+    /// The points the controller keeps clear of: the scan's, and samples of the map segments
+    /// within [`ExplorerConfig::map_obstacle_range`] (robot frame).
+    fn gather_control_points(&mut self, pose: Pose2, points_in_robot: &[Point2<f64>], map: &MapSnapshot) {
+        let (range, spacing) = (self.config.map_obstacle_range, self.config.map_obstacle_spacing);
+        self.points_for_control.clear();
+        self.points_for_control.extend_from_slice(points_in_robot);
+        if range <= 0.0 || spacing <= 0.0 {
+            return;
+        }
+        let here = Point2::new(pose.x, pose.y);
+        let min_observations = map.chain_config.min_observations;
+        for line in map.lines.iter().filter(|l| l.observations >= min_observations) {
+            let segment = line.segment;
+            let closest = segment.closest_point(here);
+            let offset = here - closest;
+            if offset.norm() > range {
+                continue;
+            }
+            // The part of the segment within range: around the point nearest the robot.
+            let Some(direction) = segment.direction() else { continue };
+            let a = segment[0];
+            let nearest = (closest - a).dot(&direction);
+            let half = (range * range - offset.norm_squared()).max(0.0).sqrt();
+            let (from, to) = ((nearest - half).max(0.0), (nearest + half).min(segment.length()));
+            let steps = ((to - from) / spacing).ceil().max(1.0) as usize;
+            for k in 0..=steps {
+                let s = from + (to - from) * k as f64 / steps as f64;
+                self.points_for_control.push(pose.inverse_transform_point(a + direction.into_inner() * s));
+            }
+        }
+    }
+
     /// Records the sides of the map lines this scan saw (every step: a thin wall's far side may
     /// be in view only briefly).
     fn see_sides(&mut self, pose: Pose2, points: &[Point2<f64>], map: &MapSnapshot) {
@@ -715,14 +791,20 @@ impl Explorer {
             candidates.sort_by(|a, b| (a.point - here).norm().total_cmp(&(b.point - here).norm()));
             let end = candidates[0];
             // Stand beyond the open end, on the free side, where the unseen continuation of the
-            // wall will come into view.
-            let goal = end.point + end.outward * c.goal_beyond_end;
+            // wall will come into view; at a thin-wall tip seen from one side, first beside the
+            // tip on the unseen side (from the door's middle, beyond the end, the tip's far side
+            // is not in view).
+            let beyond = (end.point + end.outward * c.goal_beyond_end, c.goal_radius);
             let clearance = crate::policy::grid::Clearance {
                 least: min_clearance,
                 preferred: c.clearance.max(min_clearance),
                 soft: c.soft_clearance,
             };
-            match self.grid.plan(here, goal, clearance, c.goal_radius) {
+            let path = self
+                .tip_goal(map, &end)
+                .and_then(|(goal, radius)| self.grid.plan(here, goal, clearance, radius))
+                .or_else(|| self.grid.plan(here, beyond.0, clearance, beyond.1));
+            match path {
                 Some(path) => {
                     self.stats.paths_planned += 1;
                     self.mode = Mode::Travel { path, next: 0, target: end.point, started: time };
@@ -731,6 +813,15 @@ impl Explorer {
                 None => self.set_aside(end.point, "no collision-free path on the known grid"),
             }
         }
+    }
+
+    /// The goal (and its radius) from which the unseen side of a thin-wall tip comes into view,
+    /// when `end` is such a tip: its line was seen near the end from one side only.
+    fn tip_goal(&self, map: &MapSnapshot, end: &OpenEnd) -> Option<(Point2<f64>, f64)> {
+        let line = map.lines.iter().find(|l| l.id == end.line)?;
+        let index = usize::from((line.segment[1] - end.point).norm() < (line.segment[0] - end.point).norm());
+        let unseen = self.sides.unseen_side_near(line, index, map.chain_config.thin_tip_tolerance)?;
+        Some((end.point + unseen * self.config.tip_goal_distance, self.config.tip_goal_radius))
     }
 
     /// The wall-following controller on the nearest point on the followed side. In a narrow
@@ -786,6 +877,9 @@ struct ScanView {
     rear_clearance: f64,
     /// Nearest point on the followed side (or ahead): distance and bearing in the robot frame.
     nearest_on_side: Option<(f64, f64)>,
+    /// The point nearest the body's outline (the contact after a bump, or next to it) lies
+    /// ahead of the axle (`Some(true)`) or behind it (`None` without points).
+    contact_ahead: Option<bool>,
     /// Free width across the robot: the nearest points abeam on both sides, added, metres
     /// (`None` unless both sides have a point within the side range).
     width_across: Option<f64>,
@@ -799,8 +893,15 @@ impl ScanView {
         let mut rear = f64::INFINITY;
         let mut nearest: Option<(f64, f64)> = None;
         let mut abeam = [f64::INFINITY; 2];
+        let mut outline = (f64::INFINITY, None);
         let (cos_abeam, pi) = (config.abeam_angle.cos(), std::f64::consts::PI);
         for p in points {
+            // Squared distance to the body's rectangle (0 inside it).
+            let (ox, oy) = ((p.x.abs() - body.half_length).max(0.0), (p.y.abs() - body.half_width).max(0.0));
+            let to_outline = ox * ox + oy * oy;
+            if to_outline < outline.0 {
+                outline = (to_outline, Some(p.x > 0.0));
+            }
             if p.x > 0.0 && p.y.abs() < body.half_width + config.front_margin {
                 front = front.min(p.x - body.half_length);
                 if p.y.abs() < body.half_width + config.travel_front_margin {
@@ -819,15 +920,18 @@ impl ScanView {
                 let k = usize::from(p.y < 0.0);
                 abeam[k] = abeam[k].min(d);
             }
+            // Only a point nearer than the nearest so far can change it: its bearing is needed
+            // only then (one arctangent per candidate, not per point).
+            if nearest.is_some_and(|(nd, _)| d >= nd) {
+                continue;
+            }
             let bearing = p.y.atan2(p.x);
             // The followed side, ahead, and behind on that side; never the other side.
             let side_bearing = sign * bearing;
             if side_bearing < -config.side_ahead_angle && side_bearing > -pi + config.side_behind_angle {
                 continue;
             }
-            if nearest.is_none_or(|(nd, _)| d < nd) {
-                nearest = Some((d, bearing));
-            }
+            nearest = Some((d, bearing));
         }
         let width_across = (abeam[0].is_finite() && abeam[1].is_finite()).then(|| abeam[0] + abeam[1]);
         ScanView {
@@ -835,6 +939,7 @@ impl ScanView {
             travel_front_clearance: travel_front,
             rear_clearance: rear,
             nearest_on_side: nearest,
+            contact_ahead: outline.1,
             width_across,
         }
     }
@@ -853,7 +958,10 @@ impl ScanView {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::{Matrix3, Vector2};
+    use smartrob_slam::chain::ChainConfig;
     use smartrob_slam::filter::{Slam, SlamConfig};
+    use smartrob_slam::Segment;
 
     /// A wall 0.5 m ahead of the robot, across its whole field of view.
     fn wall_ahead() -> Vec<Point2<f64>> {
@@ -884,6 +992,67 @@ mod tests {
         explorer.step(2.0, false, &points, &map);
         assert_eq!(explorer.mode_name(), "following", "then it resumes what it was doing");
         assert_eq!(explorer.stats().bumps, 1);
+    }
+
+    #[test]
+    fn a_thin_wall_seen_end_on_is_kept_clear_of_from_the_map() {
+        // A zero-thickness wall from a tip 0.2 m ahead of the front face, within the body's
+        // width, running away ahead-left: beams along it return nothing, so the scan is empty,
+        // but the map has the wall from when it was seen from the side.
+        let (tip, far) = (Point2::new(0.375, 0.15), Point2::new(0.375 + 1.0, 0.15 + 1.7));
+        let line = smartrob_slam::Line::through(tip, far).unwrap();
+        let along = |p: Point2<f64>| line.abscissa(p);
+        let segment = if along(tip) <= along(far) { Segment::new(tip, far) } else { Segment::new(far, tip) };
+        let wall = smartrob_slam::map::MapLine {
+            id: smartrob_slam::map::LineId(0),
+            line,
+            covariance: nalgebra::Matrix2::identity() * 1e-6,
+            segment,
+            observations: 40,
+        };
+        let map = MapSnapshot::new(Pose2::IDENTITY, Matrix3::zeros(), vec![wall], Vec::new(), ChainConfig::default());
+        let blind = ExplorerConfig { map_obstacle_range: 0.0, ..ExplorerConfig::default() };
+        let unaware = explorer(blind).step(0.0, false, &[], &map);
+        assert!(unaware.v >= 0.2, "with the scan alone it drives on towards the tip: {unaware:?}");
+        let mut aware = explorer(ExplorerConfig::default());
+        let twist = aware.step(0.0, false, &[], &map);
+        assert_eq!(aware.mode_name(), "following", "the wall from the map is joined: {twist:?}");
+        assert!(twist.v < 0.1, "it does not drive into the tip: {twist:?}");
+        // A segment beyond the range changes nothing.
+        let moved = |x: f64| Point2::new(x, 0.0);
+        let away = smartrob_slam::map::MapLine {
+            segment: Segment::new(moved(3.0), moved(3.0) + Vector2::new(0.0, 1.0)),
+            line: smartrob_slam::Line::through(moved(3.0), moved(3.0) + Vector2::new(0.0, 1.0)).unwrap(),
+            ..map.lines[0]
+        };
+        let far_map =
+            MapSnapshot::new(Pose2::IDENTITY, Matrix3::zeros(), vec![away], Vec::new(), ChainConfig::default());
+        let free = explorer(ExplorerConfig::default()).step(0.0, false, &[], &far_map);
+        assert_eq!(free, unaware, "a wall 3 m away does not enter the controller");
+    }
+
+    #[test]
+    fn bump_at_a_front_corner_backs_away_from_it() {
+        // In a door: a thin wall's tip touches the front-left corner from the side (a wall runs
+        // from it ahead to the left), and the other jamb lies beside the rear half, nearer the
+        // rear face's band than the tip is to the front face's. Driving forward would push into
+        // the tip (seen stuck in thin_offices' doors): the robot backs away from the contact.
+        let map = empty_map();
+        let mut explorer = explorer(ExplorerConfig::default());
+        let mut points: Vec<Point2<f64>> =
+            (0..20).map(|i| Point2::new(0.19, 0.31) + Vector2::new(0.18, 0.98) * (0.05 * f64::from(i))).collect();
+        points.extend((0..10).map(|i| Point2::new(-0.17 - 0.05 * f64::from(i), -0.36)));
+        let scan = ScanView::new(&points, &ExplorerConfig::default(), explorer.body);
+        assert!(scan.rear_clearance < scan.front_clearance, "the clearances alone would say forward: {scan:?}");
+        assert_eq!(scan.contact_ahead, Some(true));
+        explorer.step(0.0, false, &points, &map);
+        let bumped = explorer.step(0.1, true, &points, &map);
+        assert_eq!(explorer.mode_name(), "backing off");
+        assert!(bumped.v < 0.0, "away from the tip: {bumped:?}");
+        // Pushed from behind (the nearest point is behind the axle): forward.
+        let behind: Vec<Point2<f64>> = (-5..=5).map(|i| Point2::new(-0.18, 0.05 * f64::from(i))).collect();
+        assert_eq!(ScanView::new(&behind, &ExplorerConfig::default(), explorer.body).contact_ahead, Some(false));
+        assert_eq!(ScanView::new(&[], &ExplorerConfig::default(), explorer.body).contact_ahead, None);
     }
 
     #[test]

@@ -7,7 +7,9 @@
 
 use super::map::{LineMap, MapEntry};
 use crate::features::LineObservation;
-use crate::filter::{grow_by_pieces, observation_model, support_pieces, BeamIndex, DropConfig, MergeConfig};
+use crate::filter::{
+    grow_by_pieces, new_line_extent, observation_model, support_pieces, BeamIndex, DropConfig, MergeConfig,
+};
 use crate::geometry::{wrap_angle, Line, Pose2, Segment};
 use crate::map::{flip_covariance, line_difference, LineId, SegmentExtent};
 use nalgebra::{Matrix2, Point2};
@@ -44,9 +46,10 @@ pub(crate) fn grow_extent(
     obs: &LineObservation,
     support: &[Point2<f64>],
     max_gap: f64,
+    max_cut: f64,
 ) -> Segment {
     let known = entry.extent();
-    let grown = match support_pieces(support, entry.line, pose, max_gap) {
+    let grown = match support_pieces(support, entry.line, pose, max_gap, max_cut) {
         Some(pieces) => grow_by_pieces(known, &pieces, max_gap),
         None => known.union(SegmentExtent::of_points(
             entry.line,
@@ -65,19 +68,12 @@ pub(crate) fn new_line(
     obs: &LineObservation,
     support: &[Point2<f64>],
     max_gap: f64,
+    max_cut: f64,
     step: u64,
 ) -> MapEntry {
     let (line, jac) = obs.line.to_parent(pose);
     let c = jac.wrt_line * obs.covariance * jac.wrt_line.transpose();
-    let extent = support_pieces(support, line, pose, max_gap)
-        .and_then(|pieces| pieces.into_iter().max_by(|a, b| a.length().total_cmp(&b.length())))
-        .unwrap_or_else(|| {
-            SegmentExtent::of_points(
-                line,
-                pose.transform_point(obs.endpoints[0]),
-                pose.transform_point(obs.endpoints[1]),
-            )
-        });
+    let extent = new_line_extent(support, line, pose, obs, max_gap, max_cut);
     MapEntry::new(line, (c + c.transpose()) * 0.5, extent.endpoints(line), step)
 }
 
@@ -339,7 +335,7 @@ mod tests {
             endpoints: Segment::new(Point2::new(z.r, -1.0), Point2::new(z.r, 1.0)),
             num_points: 30,
         };
-        let mut e = new_line(pose, &obs, &[], 0.25, 0);
+        let mut e = new_line(pose, &obs, &[], 0.25, 0.5, 0);
         let exact = LineObservation { line: z, ..obs };
         for _ in 0..100 {
             let (line, c) = fuse_observation(&e, pose, &exact).unwrap();
