@@ -240,6 +240,9 @@ pub struct SlamArgs {
     steps: bool,
     #[command(flatten)]
     particles: ParticleArgs,
+    /// Seed of the particle filter's sampling and resampling (the EKFs draw nothing).
+    #[arg(long, default_value_t = ParticleConfig::default().seed)]
+    seed: u64,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -530,7 +533,7 @@ pub fn slam(args: &SlamArgs) -> Result<ExitCode> {
         },
         slam: {
             let mut slam = SlamConfig { filter, ..defaults.slam };
-            args.particles.apply(&mut slam, None);
+            args.particles.apply(&mut slam, Some(args.seed));
             slam
         },
         max_scans: args.max_scans,

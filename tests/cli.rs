@@ -276,6 +276,18 @@ fn explore_and_slam_write_steps_on_request() {
     let summary = read_json(&slam.join("summary.json"));
     assert_eq!(summary["ended"], "end_of_log");
     assert_eq!(summary["kind"], "slam");
+    assert!(summary["seed"].is_null(), "the EKF draws nothing: no seed");
+    // The particle filter's seed is the run's, recorded in the summary and the record's header.
+    let particle = dir.join("particle");
+    let out = smartrob()
+        .arg("slam")
+        .arg(dir.join("run.clf"))
+        .args(["--quiet", "--steps", "--filter", "particle", "--particles", "5", "--seed", "7", "--out"])
+        .arg(&particle)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", stderr_of(&out));
+    assert_eq!(read_json(&particle.join("summary.json"))["seed"], 7);
 }
 
 #[test]

@@ -17,7 +17,7 @@ use crate::pipeline::process::{Conditioning, FrameTruth, Pipeline, PipelineConfi
 use crate::pipeline::record::{Ended, RunRecord, Source};
 use crate::pipeline::run::{SensorCompensation, DEFAULT_SNAPSHOT_EVERY};
 use smartrob_slam::extraction::ExtractionConfig;
-use smartrob_slam::filter::{GatingConfig, MergeConfig, NewLineConfig, RecoveryConfig, SlamConfig};
+use smartrob_slam::filter::{FilterKind, GatingConfig, MergeConfig, NewLineConfig, RecoveryConfig, SlamConfig};
 use smartrob_slam::log::{open_log, LogError, LogOptions};
 use smartrob_slam::{OdometryNoiseModel, Pose2};
 use std::path::{Path, PathBuf};
@@ -256,6 +256,7 @@ pub fn run_log(path: &Path, config: &LogRunConfig, progress: &mut dyn FnMut(usiz
         path: path.to_path_buf(),
         skipped_lines,
         odometry_calibration,
+        seed: (config.slam.filter == FilterKind::Particle).then_some(config.slam.particle.seed),
     };
     // Settled at the first frame, once the header's PARAM lines are read.
     let mut pipeline: Option<Pipeline> = None;
@@ -282,7 +283,7 @@ pub fn run_log(path: &Path, config: &LogRunConfig, progress: &mut dyn FnMut(usiz
                         kind: StepsKind::Slam,
                         name: name.clone(),
                         filter: config.slam.filter.to_string(),
-                        seed: None,
+                        seed: (config.slam.filter == FilterKind::Particle).then_some(config.slam.particle.seed),
                         map_to_world: None,
                         snapshot_every: DEFAULT_SNAPSHOT_EVERY,
                         truth_segments: None,

@@ -75,6 +75,8 @@ pub enum Source {
         skipped_lines: usize,
         /// The learnt systematic heading error of the odometry (rad per metre, rad per radian).
         odometry_calibration: [f64; 2],
+        /// The seed of a filter that draws samples (the particle filter); `None` for the EKFs.
+        seed: Option<u64>,
     },
 }
 
@@ -251,12 +253,12 @@ struct Summary<'a> {
 }
 
 impl RunRecord {
-    /// Seed of a simulated run.
+    /// Seed of a simulated run, or of a log run's particle filter.
     #[must_use]
     pub fn seed(&self) -> Option<u64> {
         match self.source {
             Source::Simulated { seed, .. } => Some(seed),
-            Source::Log { .. } => None,
+            Source::Log { seed, .. } => seed,
         }
     }
 
@@ -286,7 +288,7 @@ impl RunRecord {
             Source::Simulated { distance, .. } => {
                 ("explore", Some(self.name.as_str()), None, Some(*distance), None, None)
             }
-            Source::Log { path, skipped_lines, odometry_calibration } => (
+            Source::Log { path, skipped_lines, odometry_calibration, .. } => (
                 "slam",
                 None,
                 Some(path.display().to_string()),

@@ -16,6 +16,11 @@ pub(crate) struct Particle {
     pub pose: Pose2,
     /// Covariance of `pose` from the predictions since the last update (zero right after one).
     pub pose_covariance: Matrix3<f64>,
+    /// Covariance of the proposal that `pose` was drawn from at the last update (zero before
+    /// the first), moved along by the predictions since. Only reported (with the cloud's spread,
+    /// [`super::ParticleSlam::pose_covariance`]), never used by the filter: a cloud that
+    /// resampling has collapsed onto one parent still reports the uncertainty of its draw.
+    pub sampled_from: Matrix3<f64>,
     /// The particle's map, shared copy-on-write with its relatives.
     pub map: LineMap,
     /// Logarithm of the unnormalised importance weight since the last resampling.
@@ -30,6 +35,8 @@ impl Particle {
         self.pose.phi = wrap_angle(self.pose.phi);
         let s = j1 * self.pose_covariance * j1.transpose() + j2 * q * j2.transpose();
         self.pose_covariance = (s + s.transpose()) * 0.5;
+        let d = j1 * self.sampled_from * j1.transpose();
+        self.sampled_from = (d + d.transpose()) * 0.5;
     }
 }
 

@@ -92,7 +92,13 @@ impl ParticleSlam {
         let pc: ParticleConfig = config.particle;
         let n = pc.particles.max(1);
         let map = LineMap::new(pc.cell_size, config.drop.max_observations);
-        let particle = Particle { pose: Pose2::IDENTITY, pose_covariance: Matrix3::zeros(), map, log_weight: 0.0 };
+        let particle = Particle {
+            pose: Pose2::IDENTITY,
+            pose_covariance: Matrix3::zeros(),
+            sampled_from: Matrix3::zeros(),
+            map,
+            log_weight: 0.0,
+        };
         let matched = chi2_quantile(2, probability(config.gating.probability, 0.99));
         ParticleSlam {
             particles: vec![particle; n],
@@ -157,8 +163,10 @@ impl ParticleSlam {
         resample::normalised(&self.particles.iter().map(|p| p.log_weight).collect::<Vec<_>>())
     }
 
-    /// The mixture covariance of the cloud: Σᵢ wᵢ (Σᵢ + dᵢ dᵢᵀ), dᵢ the particle's offset from
-    /// the weighted mean (headings relative to the best particle's, wrapped). Symmetric PSD.
+    /// The mixture covariance of the cloud: Σᵢ wᵢ (Σᵢ + dᵢ dᵢᵀ), Σᵢ the particle's covariance
+    /// from the predictions since its last draw plus that of the proposal it was drawn from, dᵢ
+    /// its offset from the weighted mean (headings relative to the best particle's, wrapped).
+    /// Symmetric PSD.
     pub fn pose_covariance(&self) -> Matrix3<f64> {
         let w = self.weights();
         let reference = self.pose();
@@ -169,7 +177,7 @@ impl ParticleSlam {
         let mut c = Matrix3::zeros();
         for (p, w) in self.particles.iter().zip(&w) {
             let d = offset(p) - mean;
-            c += (p.pose_covariance + d * d.transpose()) * *w;
+            c += (p.pose_covariance + p.sampled_from + d * d.transpose()) * *w;
         }
         (c + c.transpose()) * 0.5
     }
@@ -346,6 +354,7 @@ impl ParticleSlam {
         let pose = sample_pose(proposal.mean, &proposal.covariance, &mut self.rng);
         p.pose = pose;
         p.pose_covariance = Matrix3::zeros();
+        p.sampled_from = proposal.covariance;
         p.log_weight += self.config.particle.likelihood_exponent * log_likelihood;
 
         // The matched lines, from the sampled pose.

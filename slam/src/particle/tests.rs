@@ -147,6 +147,23 @@ fn covariances_are_symmetric_psd() {
     assert!((w - 1.0).abs() < 1e-9, "weights sum to {w}");
 }
 
+/// A cloud of one particle has no spread: the reported pose covariance is the proposal's it was
+/// drawn from (at least the proposal's 1 mm, 1 mm, 0.01° floor), not zero, after every update.
+#[test]
+fn a_collapsed_cloud_reports_the_covariance_of_its_draw() {
+    for steps in [1, 10, 40] {
+        let slam = run(config(1, 1), steps);
+        let c = slam.pose_covariance();
+        assert!((c - c.transpose()).amax() == 0.0);
+        let min = c.symmetric_eigen().eigenvalues.min();
+        let floor = 0.01f64.to_radians().powi(2);
+        assert!(
+            min >= 0.99 * floor,
+            "after {steps} updates: smallest eigenvalue {min:e} below the floor {floor:e}\n{c}"
+        );
+    }
+}
+
 /// NaN observations are rejected and change no line in any particle.
 #[test]
 fn nan_observations_are_never_fused() {
