@@ -3,7 +3,9 @@
 //! something new near ahead it slows down. Three people cross the robot's path in a room: with a
 //! person ahead within a metre, the robot's true forward speed stays at most the caution speed and
 //! it keeps 15 cm between its front and the person while it moves (a person may still walk into
-//! the standing robot); the run ends with every chain closed.
+//! the standing robot); the run ends with every chain closed. Not yet asserted: that no map line
+//! comes from a person (seeds 1 and 2 each keep one 0.3 m segment where a person turned, seen
+//! five times, more than the drop rule's four).
 
 use smartrob_explore::{run_exploration, EndReason, ExplorerConfig, RunConfig};
 use smartrob_sim::{Realism, SimConfig, World};
@@ -31,9 +33,6 @@ delay = 40.0
 "#;
 
 #[test]
-#[ignore = "fails on the merged main: seed 1 ends no_reachable_open_ends with two open ends left by \
-            lines from a person; passed on the policy branch before the new-line confirmation \
-            and pipeline merges (see README, known problems)"]
 fn the_robot_never_drives_into_a_person_crossing_its_path() {
     let world = World::from_toml_str(WORLD, "crossing").expect("test world is valid");
     let caution = ExplorerConfig::default().caution_speed;
