@@ -295,10 +295,9 @@ mod tests {
         }
     }
 
-    /// Two perpendicular walls pull a proposal started 10 cm and 3° off back to the true pose,
-    /// and shrink its covariance.
-    #[test]
-    fn the_proposal_moves_the_pose_toward_the_observations() {
+    /// Three walls around the origin (east, north, west) and a map of them, each line with
+    /// `variance` on its α and r.
+    fn three_walls(variance: f64) -> ([[Point2<f64>; 2]; 3], LineMap) {
         let walls = [
             [Point2::new(3.0, -2.0), Point2::new(3.0, 2.0)],
             [Point2::new(-2.0, 2.0), Point2::new(3.0, 2.0)],
@@ -307,8 +306,19 @@ mod tests {
         let mut map = LineMap::new(2.0, 1);
         for (k, w) in walls.iter().enumerate() {
             let line = Line::through(w[0], w[1]).unwrap();
-            map.insert(LineId(k as u32), MapEntry::new(line, Matrix2::identity() * 1e-6, Segment::new(w[0], w[1]), 0));
+            map.insert(
+                LineId(k as u32),
+                MapEntry::new(line, Matrix2::identity() * variance, Segment::new(w[0], w[1]), 0),
+            );
         }
+        (walls, map)
+    }
+
+    /// Two perpendicular walls pull a proposal started 10 cm and 3° off back to the true pose,
+    /// and shrink its covariance.
+    #[test]
+    fn the_proposal_moves_the_pose_toward_the_observations() {
+        let (walls, map) = three_walls(1e-6);
         let truth = Pose2::new(0.2, 0.1, 0.05);
         let prior = Pose2::new(0.3, 0.0, 0.1);
         let sigma = Matrix3::from_diagonal(&nalgebra::Vector3::new(0.01, 0.01, 0.003));
@@ -329,16 +339,7 @@ mod tests {
     /// in every direction.
     #[test]
     fn the_proposal_covariance_stays_positive_definite() {
-        let walls = [
-            [Point2::new(3.0, -2.0), Point2::new(3.0, 2.0)],
-            [Point2::new(-2.0, 2.0), Point2::new(3.0, 2.0)],
-            [Point2::new(-2.0, -2.0), Point2::new(-2.0, 2.0)],
-        ];
-        let mut map = LineMap::new(2.0, 1);
-        for (k, w) in walls.iter().enumerate() {
-            let line = Line::through(w[0], w[1]).unwrap();
-            map.insert(LineId(k as u32), MapEntry::new(line, Matrix2::identity() * 1e-12, Segment::new(w[0], w[1]), 0));
-        }
+        let (walls, map) = three_walls(1e-12);
         let pose = Pose2::new(0.2, 0.1, 0.05);
         let sigma = Matrix3::new(0.01, 0.002, 0.0, 0.002, 0.02, 0.001, 0.0, 0.001, 0.003);
         let mut obs: Vec<_> = walls.iter().cycle().take(10).map(|w| observe(*w, pose)).collect();
