@@ -1,5 +1,6 @@
 // smartrob replay: plays per-step records of one or more runs in synchronised panels.
-// Everything is drawn on canvases from the data in the #smartrob-data script tag.
+// Everything is drawn on canvases from the data in the #smartrob-data script tag (the ones drawn
+// once are shown as images of them, and the plots' cursors are elements moved over them).
 "use strict";
 (function () {
   const DATA = JSON.parse(document.getElementById("smartrob-data").textContent);
@@ -192,9 +193,9 @@
   function invalidate() {
     for (const P of panels) {
       for (const k in P.plots) P.plots[k].bg = null;
-      P.mapBase = null; P.mapKey = null; P.corrKey = null; P.pathLayers.clear();
+      P.mapBase = null; P.ground = null; P.mapKey = null; P.corrKey = null; P.pathLayers.clear();
     }
-    tlBg = null;
+    tlWidth = null;
     dirty = true;
   }
 
@@ -297,7 +298,8 @@
     if (playing && step >= steps - 1) seek(0);
     document.getElementById("play").textContent = playing ? "❚❚ pause" : "▶ play";
     lastTime = null; acc = 0;
-    if (!playing) writeUrl();
+    // Pausing draws the parts that playing left behind out of view.
+    if (!playing) { writeUrl(); dirty = true; }
   }
   function jumpEvent(dir) {
     let best = null;
@@ -353,14 +355,23 @@
     for (const [key, label] of PLOTS) {
       if (!R.has_truth && (key === "nees" || key[0] === "e")) continue;
       el("h3", { text: label }, div);
-      P.plots[key] = { canvas: el("canvas", { class: "plot" }, div), bg: null, w: 0 };
+      // The cursor and its value are elements over the plot's canvas, moved by a transform: the
+      // canvas itself is drawn once, so playing neither repaints nor re-uploads it.
+      const box = el("div", { class: "plotbox" }, div);
+      const canvas = el("canvas", { class: "plot" }, box);
+      const img = el("img", { class: "plot", alt: label, style: "display:none" }, box);
+      const cur = el("div", { class: "cursor" }, box);
+      const val = el("span", { class: "cursor-value" }, box);
+      P.plots[key] = { box, canvas, img, cur, val, bg: null, w: 0, vx: null };
     }
     const lower = el("div", { class: "lower" }, div);
+    P.lower = lower;
     const cb = el("div", { class: "corrbox" }, lower);
     P.corrTitle = el("h3", { text: "correlation of the state" }, cb);
     P.corr = el("canvas", { class: "corr", width: 600, height: 600 }, cb);
     P.corrLegend = el("canvas", { class: "corrlegend", width: 600, height: 64 }, cb);
     drawCorrLegend(P.corrLegend);
+    showAsImage(P.corrLegend, el("img", { class: "corrlegend", alt: "colour scale", style: "display:none" }, cb));
     P.corrNote = el("div", { style: "font-size:14px;max-width:300px" }, cb);
     const as = el("div", { class: "assoc" }, lower);
     el("h3", { text: "association at this step" }, as);
@@ -478,14 +489,13 @@
     if (b - a < 1e-9) b = a + 1;
     ranges[key] = [a, b];
   }
-  // The static part of a plot (frame, bounds, envelope, the whole curve), drawn once to an
-  // offscreen canvas; each frame only moves the cursor over a copy of it.
+  // The static part of a plot (frame, bounds, envelope, the whole curve), drawn once per width
+  // and shown as an image; the cursor moves over it.
   function drawPlotBg(P, key) {
     const pl = P.plots[key], cv = pl.canvas, R = P.R, dpr = window.devicePixelRatio || 1;
-    const [cw, ch] = cssSize(cv), w = Math.round(cw * dpr), h = Math.round(ch * dpr);
-    cv.width = w; cv.height = h;
-    const bg = document.createElement("canvas"); bg.width = w; bg.height = h;
-    const g = bg.getContext("2d");
+    const [cw, ch] = cssSize(pl.box), w = Math.round(cw * dpr), h = Math.round(ch * dpr);
+    cv.width = w; cv.height = h; // also clears it
+    const g = opaque(cv);
     const s = series(R, key), [a, b] = ranges[key], L = 54 * dpr, T = 4 * dpr, B = h - 4 * dpr;
     const X = (i) => L + (w - L - 4 * dpr) * (steps > 1 ? i / (steps - 1) : 0);
     const Y = (y) => B - (B - T) * ((s.log ? Math.log10(Math.max(y, 1e-3)) : y) - a) / (b - a);
@@ -521,41 +531,48 @@
       g.textAlign = "left"; g.fillStyle = "#222";
       g.fillText(all ? (100 * inside / all).toFixed(0) + "% of steps inside" : "no value", L + 6 * dpr, T + 13 * dpr);
     }
-    pl.bg = bg; pl.w = w; pl.X = X; pl.Y = Y; pl.s = s;
-    cv.getContext("2d").drawImage(bg, 0, 0);
-    pl.i = null; pl.marks = [];
+    showAsImage(cv, pl.img);
+    pl.bg = true; pl.w = w; pl.X = X; pl.s = s; pl.dpr = dpr;
+    pl.i = null; pl.x = null; pl.vx = null; pl.text = null; pl.right = null;
   }
-  // Copies the rectangles [x, y, w, h] (canvas pixels, widened to whole pixels) back from the
-  // background `bg`: what a cursor drew there is gone, exactly as on a full redraw.
-  function restore(g, bg, rects) {
-    for (const [x, y, w, h] of rects) {
-      const x0 = Math.max(0, Math.floor(x)), y0 = Math.max(0, Math.floor(y));
-      const x1 = Math.min(bg.width, Math.ceil(x + w)), y1 = Math.min(bg.height, Math.ceil(y + h));
-      if (x1 > x0 && y1 > y0) g.drawImage(bg, x0, y0, x1 - x0, y1 - y0, x0, y0, x1 - x0, y1 - y0);
+  // The cursor at step i: a 2 px line over the whole plot and the value beside it, in bold
+  // (on the right of the line, or on its left in the last 30% of the plot).
+  function drawPlot(P, key, i) {
+    const pl = P.plots[key], dpr = window.devicePixelRatio || 1;
+    if (!pl.bg || pl.w !== Math.round(cssSize(pl.box)[0] * dpr)) drawPlotBg(P, key);
+    if (pl.i === i) return;
+    pl.i = i;
+    const x = pl.X(i) / pl.dpr, v = pl.s.v[i];
+    const text = v === null || v === undefined ? "–" : (Math.abs(v) >= 100 ? v.toFixed(0) : v.toPrecision(3));
+    const right = pl.X(i) > pl.w * 0.7;
+    if (x !== pl.x) { pl.x = x; pl.cur.style.transform = "translateX(" + x + "px)"; }
+    if (text !== pl.text) { pl.text = text; pl.val.textContent = text; }
+    if (x !== pl.vx || right !== pl.right) {
+      pl.vx = x; pl.right = right;
+      pl.val.style.transform = right ? "translateX(" + (x - 5) + "px) translateX(-100%)" : "translateX(" + (x + 5) + "px)";
     }
   }
-  function drawPlot(P, key, i) {
-    const pl = P.plots[key], cv = pl.canvas, dpr = window.devicePixelRatio || 1;
-    if (!pl.bg || pl.w !== Math.round(cssSize(cv)[0] * dpr)) drawPlotBg(P, key);
-    if (pl.i === i) return;
-    const g = cv.getContext("2d");
-    restore(g, pl.bg, pl.marks);
-    const x = pl.X(i);
-    g.strokeStyle = C.black; g.lineWidth = 2 * dpr; g.beginPath(); g.moveTo(x, 0); g.lineTo(x, cv.height); g.stroke();
-    const v = pl.s.v[i];
-    g.fillStyle = C.black; g.font = "bold " + (13 * dpr) + "px DejaVu Sans, Arial, sans-serif";
-    g.textAlign = x > cv.width * 0.7 ? "right" : "left";
-    const text = v === null || v === undefined ? "–" : (Math.abs(v) >= 100 ? v.toFixed(0) : v.toPrecision(3));
-    const tx = x + (g.textAlign === "left" ? 5 : -5) * dpr, ty = cv.height - 8 * dpr;
-    g.fillText(text, tx, ty);
-    // What this frame drew, with a margin for antialiasing and glyph overhang: the next frame
-    // restores it from the background.
-    const tw = g.measureText(text).width, m = 3 * dpr;
-    pl.marks = [
-      [x - dpr - m, 0, 2 * dpr + 2 * m, cv.height],
-      [(g.textAlign === "left" ? tx : tx - tw) - m, ty - 16 * dpr, tw + 2 * m, cv.height - ty + 16 * dpr],
-    ];
-    pl.i = i;
+  // Shows canvas `cv`, once drawn, as the image `img` of it (the canvas is then hidden but kept,
+  // with its pixels): the compositor copies every canvas on the page again on every frame,
+  // changed or not, but rasters an image once. Until the image has loaded the canvas shows.
+  function showAsImage(cv, img) {
+    const gen = (img.gen || 0) + 1;
+    img.gen = gen;
+    cv.toBlob((blob) => {
+      if (!blob || img.gen !== gen) return;
+      const url = URL.createObjectURL(blob);
+      img.onload = () => {
+        if (img.url) URL.revokeObjectURL(img.url);
+        img.url = url;
+        if (img.gen === gen) { img.style.display = ""; cv.style.display = "none"; }
+      };
+      img.src = url;
+    });
+  }
+  // The 2-D context of a canvas drawn opaque all over: the compositor then copies it without
+  // blending and skips what lies under it.
+  function opaque(cv) {
+    return cv.getContext("2d", { alpha: false });
   }
 
   // ---- map ----
@@ -565,7 +582,7 @@
     const R = P.R, key = [w, h, s, view.cx, view.cy, layers.truth].join(" ");
     if (P.mapBase && P.mapBase.key === key) return P.mapBase.canvas;
     const cv = document.createElement("canvas"); cv.width = w; cv.height = h;
-    const g = cv.getContext("2d");
+    const g = opaque(cv);
     g.fillStyle = "#fff"; g.fillRect(0, 0, w, h);
     if (layers.truth && R.truth_segments) {
       g.setTransform(s, 0, 0, -s, w / 2 - s * view.cx, h / 2 + s * view.cy);
@@ -629,6 +646,28 @@
     }
     return L.canvas;
   }
+  // What the map draws first at step i: the static layer and, with the trail "whole run", the
+  // paths' whole stretches up to step i, composed once per stretch (PATH_CHUNK steps) and copied
+  // as one opaque picture every frame. The last, partial stretches go over it, over every
+  // path's whole stretches (drawn in turn, a path's partial stretch would lie under the later
+  // paths' whole ones: they differ only where a path crosses another's older part).
+  const PATHS = [["odom", "odom", C.purple, [2, 3], 1.5], ["truepath", "truth", C.black, [6, 4], 1.5], ["path", "pose", C.blue, [], 2]];
+  function mapGround(P, i, w, h, s, dpr) {
+    const base = mapBase(P, w, h, s, dpr);
+    if (trail !== 0) return base;
+    const R = P.R, m = Math.floor(i / PATH_CHUNK) * PATH_CHUNK;
+    const on = PATHS.filter(([k, arr]) => layers[k] && R[arr]);
+    const key = [P.mapBase.key, dpr, m, on.map(([k]) => k).join()].join(" ");
+    let G = P.ground;
+    if (G && G.key === key) return G.canvas;
+    const cv = G && G.canvas.width === w && G.canvas.height === h ? G.canvas : document.createElement("canvas");
+    cv.width = w; cv.height = h;
+    const g = opaque(cv);
+    g.drawImage(base, 0, 0);
+    for (const [, arr, col, dash, width] of on) g.drawImage(pathLayer(P, R[arr], col, dash, width, m, w, h, s, dpr), 0, 0);
+    P.ground = { key, canvas: cv };
+    return cv;
+  }
   function drawMap(P, i) {
     const R = P.R, cv = P.map, dpr = window.devicePixelRatio || 1;
     const [cw, ch] = cssSize(cv), w = Math.round(cw * dpr), h = Math.round(ch * dpr);
@@ -641,9 +680,9 @@
     const key = [i, P.hover, trail, w, h, view.cx, view.cy, view.zoom, LAYERS.map(([k]) => +layers[k]).join("")].join(" ");
     if (P.mapKey === key) return;
     P.mapKey = key;
-    const g = cv.getContext("2d");
+    const g = opaque(cv);
     g.setTransform(1, 0, 0, 1, 0, 0);
-    g.drawImage(mapBase(P, w, h, s, dpr), 0, 0);
+    g.drawImage(mapGround(P, i, w, h, s, dpr), 0, 0);
     g.setTransform(s, 0, 0, -s, w / 2 - s * view.cx, h / 2 + s * view.cy);
     const px = (n) => n * dpr / s;
     const lines = linesAt(R, i);
@@ -651,21 +690,10 @@
     const line = (x1, y1, x2, y2) => { g.beginPath(); g.moveTo(x1, y1); g.lineTo(x2, y2); g.stroke(); };
     g.lineCap = "round";
     const x = R.pose[3 * i], y = R.pose[3 * i + 1], phi = R.pose[3 * i + 2];
-    const from = trail > 0 ? Math.max(0, i - trail) : 0;
-    const path = (arr, col, dash, width) => {
-      let a = from;
-      if (trail === 0) {
-        // The whole stretches from the cached layer, then the last one.
-        a = Math.floor(i / PATH_CHUNK) * PATH_CHUNK;
-        g.setTransform(1, 0, 0, 1, 0, 0);
-        g.drawImage(pathLayer(P, arr, col, dash, width, a, w, h, s, dpr), 0, 0);
-        g.setTransform(s, 0, 0, -s, w / 2 - s * view.cx, h / 2 + s * view.cy);
-      }
-      strokeStretch(g, arr, a, i, width, dash, col, px, trail === 0);
-    };
-    if (layers.odom) path(R.odom, C.purple, [2, 3], 1.5);
-    if (layers.truepath && R.truth) path(R.truth, C.black, [6, 4], 1.5);
-    if (layers.path) path(R.pose, C.blue, [], 2);
+    // The paths (with the trail "whole run", only their last, partial stretch: the ground holds
+    // the rest).
+    const from = trail > 0 ? Math.max(0, i - trail) : Math.floor(i / PATH_CHUNK) * PATH_CHUNK;
+    for (const [k, arr, col, dash, width] of PATHS) if (layers[k] && R[arr]) strokeStretch(g, R[arr], from, i, width, dash, col, px, trail === 0);
     P.bandFactor = 1;
     if (layers.bands) {
       // A map line's 3σ is often millimetres: widen every band by the factor (1, 2, 5, 10, …)
@@ -876,20 +904,40 @@
   function setText(e, text) {
     if (e.textContent !== text) e.textContent = text;
   }
+  // The table belongs to the step: its rows are kept and only their cells' text and colour
+  // rewritten when the step changes (building the table anew cost a parse and a layout).
   function drawAssoc(P, i) {
-    // The table belongs to the step: rebuilt only when the step changes.
     if (P.assocStep === i) return;
     P.assocStep = i;
-    const R = P.R, rows = R.assoc[i];
-    let html = "<table><tr><th>obs</th><th>outcome</th><th>line</th><th>NIS</th><th>gated candidates (line: NIS)</th></tr>";
-    for (const a of rows) {
-      const col = a[3] === "matched" ? C.green : a[3] === "new" ? C.blue : C.orange;
-      html += "<tr><td>" + a[0] + "</td><td style='color:" + col + ";font-weight:bold'>" + a[3] +
-        (a[4] ? " (" + String(a[4]).replace(/_/g, " ") + ")" : "") + "</td><td>" + (a[1] === null ? "–" : a[1]) +
-        "</td><td>" + fmt(a[2], 2) + "</td><td>" + a[5].map((c) => c[0] + ": " + fmt(c[1], 2)).join(", ") + "</td></tr>";
+    if (!P.assocTable) {
+      P.assocTable = el("table", {}, P.assoc);
+      const head = el("tr", {}, P.assocTable);
+      for (const t of ["obs", "outcome", "line", "NIS", "gated candidates (line: NIS)"]) el("th", { text: t }, head);
+      P.assocRows = [];
+      P.assocNone = el("tr", {});
+      el("td", { colspan: 5, text: "no observation" }, P.assocNone);
     }
-    if (!rows.length) html += "<tr><td colspan=5>no observation</td></tr>";
-    P.assoc.innerHTML = html + "</table>";
+    const rows = P.R.assoc[i], pool = P.assocRows;
+    while (pool.length < rows.length) {
+      const tr = el("tr", {}), td = [];
+      for (let k = 0; k < 5; k++) td.push(el("td", {}, tr));
+      td[1].style.fontWeight = "bold";
+      pool.push({ tr, td, colour: null });
+    }
+    rows.forEach((a, k) => {
+      const r = pool[k];
+      if (!r.tr.parentNode) P.assocTable.insertBefore(r.tr, P.assocNone.parentNode ? P.assocNone : null);
+      const col = a[3] === "matched" ? C.green : a[3] === "new" ? C.blue : C.orange;
+      if (r.colour !== col) { r.colour = col; r.td[1].style.color = col; }
+      setText(r.td[0], String(a[0]));
+      setText(r.td[1], a[3] + (a[4] ? " (" + String(a[4]).replace(/_/g, " ") + ")" : ""));
+      setText(r.td[2], a[1] === null ? "–" : String(a[1]));
+      setText(r.td[3], fmt(a[2], 2));
+      setText(r.td[4], a[5].map((c) => c[0] + ": " + fmt(c[1], 2)).join(", "));
+    });
+    for (let k = rows.length; k < pool.length && pool[k].tr.parentNode; k++) pool[k].tr.remove();
+    if (!rows.length && !P.assocNone.parentNode) P.assocTable.appendChild(P.assocNone);
+    if (rows.length && P.assocNone.parentNode) P.assocNone.remove();
   }
   // The events list shows the 4 important events up to step i and the 4 after it: rebuilt
   // only when that window moves; the event of step i (if any) is marked in place.
@@ -928,8 +976,17 @@
       (100 * sd(1)).toFixed(1) + " cm, φ " + (sd(2) * 180 / Math.PI).toFixed(2) + "°");
   }
   const timeline = document.getElementById("timeline");
-  timeline.addEventListener("click", (e) => {
-    const r = timeline.getBoundingClientRect();
+  // The timeline's events are drawn once per width and shown as an image; the cursor is an
+  // element over them, moved by a transform.
+  const tlBox = document.createElement("div");
+  tlBox.className = "plotbox timeline";
+  tlBox.title = timeline.title;
+  timeline.parentNode.insertBefore(tlBox, timeline);
+  tlBox.appendChild(timeline);
+  const tlImg = el("img", { alt: "events", style: "display:none" }, tlBox);
+  const tlCursor = el("div", { class: "cursor" }, tlBox);
+  tlBox.addEventListener("click", (e) => {
+    const r = tlBox.getBoundingClientRect();
     const i = Math.round((e.clientX - r.left) / r.width * (steps - 1));
     let best = i, bd = 6 / r.width * (steps - 1);
     for (const R of runs) for (const ev of R.important) {
@@ -937,15 +994,14 @@
     }
     seek(best);
   });
-  // The timeline's events are a background drawn once per width; each frame moves the cursor.
-  let tlBg = null, tlMark = null;
+  let tlWidth = null, tlX = null;
   function drawTimeline() {
-    const dpr = window.devicePixelRatio || 1, [cw, ch] = cssSize(timeline);
+    const dpr = window.devicePixelRatio || 1, [cw, ch] = cssSize(tlBox);
     const w = Math.round(cw * dpr), h = Math.round(ch * dpr);
-    if (!tlBg || tlBg.width !== w) {
+    if (tlWidth !== w) {
+      tlWidth = w;
       timeline.width = w; timeline.height = h;
-      tlBg = document.createElement("canvas"); tlBg.width = w; tlBg.height = h;
-      const g = tlBg.getContext("2d");
+      const g = opaque(timeline);
       g.fillStyle = "#fff"; g.fillRect(0, 0, w, h);
       const band = h / runs.length;
       runs.forEach((R, k) => {
@@ -958,27 +1014,40 @@
         if (R.n < steps) { g.fillStyle = "rgba(0,0,0,0.12)"; g.fillRect(R.n / (steps - 1) * w, k * band, w, band); }
         if (k > 0) { g.fillStyle = "#999"; g.fillRect(0, k * band, w, dpr); }
       });
-      timeline.getContext("2d").drawImage(tlBg, 0, 0);
-      tlMark = null;
+      showAsImage(timeline, tlImg);
+      tlX = null;
     }
-    if (tlMark && tlMark.step === step) return;
-    const g = timeline.getContext("2d");
-    if (tlMark) restore(g, tlBg, [tlMark.rect]);
-    const x = steps > 1 ? step / (steps - 1) * (w - 2) + 1 : 1;
-    g.fillStyle = C.black; g.fillRect(x - 1.5 * dpr, 0, 3 * dpr, h);
-    tlMark = { step, rect: [x - 1.5 * dpr - 1, 0, 3 * dpr + 2, h] };
+    const x = (steps > 1 ? step / (steps - 1) * (w - 2) + 1 : 1) / dpr;
+    if (x !== tlX) { tlX = x; tlCursor.style.transform = "translateX(" + x + "px)"; }
   }
 
   const stepInfo = document.getElementById("stepinfo");
-  function draw() {
+  // The parts of the page near the window, kept by an IntersectionObserver. While playing, a
+  // frame draws only those: the others catch up when they come near (each part redraws when
+  // its step differs from the one it shows).
+  const nearby = new Set();
+  const nearObserver = typeof IntersectionObserver === "function" ? new IntersectionObserver((entries) => {
+    for (const en of entries) {
+      if (en.isIntersecting) { if (!nearby.has(en.target)) { nearby.add(en.target); dirty = true; } }
+      else nearby.delete(en.target);
+    }
+  }, { rootMargin: "300px 0px" }) : null;
+  if (nearObserver) {
+    for (const P of panels) {
+      for (const e of [P.status, P.map, P.lower, P.events]) nearObserver.observe(e);
+      for (const key in P.plots) nearObserver.observe(P.plots[key].box);
+    }
+  }
+  // Draws step `step`; `nearOnly`: only the parts near the window.
+  function draw(nearOnly) {
+    const near = (e) => !nearOnly || !nearObserver || nearby.has(e);
     for (const P of panels) {
       const i = Math.min(step, P.R.n - 1);
-      drawMap(P, i);
-      for (const key in P.plots) drawPlot(P, key, i);
-      drawCorr(P, i);
-      drawAssoc(P, i);
-      drawEvents(P, i);
-      drawStatus(P, i);
+      if (near(P.map)) drawMap(P, i);
+      for (const key in P.plots) if (near(P.plots[key].box)) drawPlot(P, key, i);
+      if (near(P.lower)) { drawCorr(P, i); drawAssoc(P, i); }
+      if (near(P.events)) drawEvents(P, i);
+      if (near(P.status)) drawStatus(P, i);
     }
     drawTimeline();
     const R0 = runs[0];
@@ -997,7 +1066,7 @@
         else if (now - urlTime > 500) writeUrl();
       }
     }
-    if (dirty) { dirty = false; draw(); }
+    if (dirty) { dirty = false; draw(playing); }
     requestAnimationFrame(loop);
   }
   // Without a ResizeObserver (and on a change of devicePixelRatio) the window's resize event
