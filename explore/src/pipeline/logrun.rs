@@ -252,11 +252,13 @@ pub fn run_log(path: &Path, config: &LogRunConfig, progress: &mut dyn FnMut(usiz
     let name = path
         .file_name()
         .map_or_else(|| "log".to_string(), |n| n.to_string_lossy().split('.').next().unwrap_or("log").to_string());
+    // The seed of a filter that draws samples, recorded with the run.
+    let seed = (config.slam.filter == FilterKind::Particle).then_some(config.slam.particle.seed);
     let source = |skipped_lines, odometry_calibration| Source::Log {
         path: path.to_path_buf(),
         skipped_lines,
         odometry_calibration,
-        seed: (config.slam.filter == FilterKind::Particle).then_some(config.slam.particle.seed),
+        seed,
     };
     // Settled at the first frame, once the header's PARAM lines are read.
     let mut pipeline: Option<Pipeline> = None;
@@ -283,7 +285,7 @@ pub fn run_log(path: &Path, config: &LogRunConfig, progress: &mut dyn FnMut(usiz
                         kind: StepsKind::Slam,
                         name: name.clone(),
                         filter: config.slam.filter.to_string(),
-                        seed: (config.slam.filter == FilterKind::Particle).then_some(config.slam.particle.seed),
+                        seed,
                         map_to_world: None,
                         snapshot_every: DEFAULT_SNAPSHOT_EVERY,
                         truth_segments: None,
