@@ -3,40 +3,27 @@
 //! something new near ahead it slows down. Three people cross the robot's path in a room: with a
 //! person ahead within a metre, the robot's true forward speed stays at most the caution speed and
 //! it keeps 15 cm between its front and the person while it moves (a person may still walk into
-//! the standing robot); the run ends with every chain closed. Not yet asserted: that no map line
-//! comes from a person (seeds 1 and 2 each keep one 0.3 m segment where a person turned, seen
-//! five times, more than the drop rule's four).
+//! the standing robot); the run ends with every chain closed, and no map line comes from a person:
+//! no ghost segment, and every line seen more than once lies on a true wall. A person who stood
+//! still while the robot passed (the third one waits 40 s) is seen more often than the drop rule
+//! for young lines allows, and goes by the repeated rule once the scans see through the place it
+//! left; a person seen by the last scans goes while the robot settles before it ends. Not asserted:
+//! lines seen once in the last seconds (a person walking towards the standing robot is never seen
+//! through), shorter than 0.30 m and outside every chain, may remain.
 
 use smartrob_explore::{run_exploration, EndReason, ExplorerConfig, RunConfig};
 use smartrob_sim::{Realism, SimConfig, World};
 use smartrob_slam::filter::FilterKind;
 
-const WORLD: &str = r#"
-[robot]
-x = 1.5
-y = 2.5
-heading_deg = 0.0
-[[walls]]
-points = [[0.0, 0.0], [9.0, 0.0], [9.0, 5.0], [0.0, 5.0]]
-closed = true
-[[movers]]
-waypoints = [[4.5, 0.5], [4.5, 4.5]]
-speed = 0.5
-[[movers]]
-waypoints = [[7.0, 4.5], [7.0, 0.5]]
-speed = 0.6
-delay = 20.0
-[[movers]]
-waypoints = [[2.0, 0.5], [2.0, 4.5]]
-speed = 0.4
-delay = 40.0
-"#;
+/// Three people in a 9 × 5 m room; also the world of README's movers figures
+/// (`smartrob batch explore/tests/worlds/ …`).
+const WORLD: &str = include_str!("worlds/crossing.toml");
 
 #[test]
 fn the_robot_never_drives_into_a_person_crossing_its_path() {
     let world = World::from_toml_str(WORLD, "crossing").expect("test world is valid");
     let caution = ExplorerConfig::default().caution_speed;
-    for seed in [1, 2] {
+    for seed in 1..=4 {
         let mut config = RunConfig::new(seed, FilterKind::Full);
         // The policy under test, not the sensor model.
         config.sim = SimConfig::preset(Realism::Ideal);
@@ -67,5 +54,16 @@ fn the_robot_never_drives_into_a_person_crossing_its_path() {
             }
         }
         assert!(close > 0, "seed {seed}: the people must cross the robot's path for the test to mean anything");
+        let verdict = r.verdict.as_ref().expect("a simulated run has a verdict");
+        assert_eq!(verdict.map.ghost_segments, 0, "seed {seed}: ghost segments (a person left in the map)");
+        for line in &verdict.map.lines {
+            let seen = r.lines.iter().find(|l| l.id.0 == line.id).map_or(0, |l| l.observations);
+            assert!(
+                seen < 2 || line.correct >= 0.5,
+                "seed {seed}: map line {} ({:.2} m, seen {seen} times) is not on a wall: a person left in the map",
+                line.id,
+                line.length
+            );
+        }
     }
 }

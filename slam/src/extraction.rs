@@ -326,6 +326,7 @@ impl Extractor {
         out.corners.clear();
         out.points.clear();
         out.point_segment.clear();
+        out.origins.clear();
         self.collect_points(scans);
         let n = self.order.len();
         if n == 0 {
@@ -793,6 +794,7 @@ impl Extractor {
     /// Step 5: filter pieces into segments, label points, find corners.
     fn write_output(&mut self, cyclic: bool, out: &mut Extraction) {
         out.points.extend(self.points.iter().map(|p| Point2::new(p.x, p.y)));
+        out.origins.extend(self.points.iter().map(|p| Point2::new(p.x - p.range * p.ux, p.y - p.range * p.uy)));
         out.point_segment.resize(self.points.len(), None);
         self.kept.clear();
         for piece in &self.pieces {

@@ -50,4 +50,7 @@ pub struct Extraction {
     pub points: Vec<Point2<f64>>,
     /// For each point, the index of the segment it supports, or `None` (clutter, too short).
     pub point_segment: Vec<Option<usize>>,
+    /// For each point, the robot-frame position of the scanner that measured it (the drop rule
+    /// follows each beam from its own scanner); empty: every point as seen from the robot origin.
+    pub origins: Vec<Point2<f64>>,
 }

@@ -46,7 +46,7 @@ mod simplified;
 pub use config::*;
 pub use report::{MapChange, ObservationOutcome, RejectReason, UpdateReport};
 
-pub(crate) use beams::BeamIndex;
+pub(crate) use beams::{seen_through, BeamIndex};
 pub(crate) use estimator::{observation_model, Estimator, NotPositiveDefinite, ObservationModel, Pairing};
 pub(crate) use gating::{along_line_sigma, observation_is_valid};
 pub(crate) use maintenance::{grow_by_pieces, new_line_extent, support_pieces, support_points};
@@ -468,6 +468,7 @@ impl EkfSlam {
             f.segment = grown.endpoints(line);
             f.observations += 1;
             f.last_seen_step = self.step;
+            f.contradicted = 0;
             touched.push(f.id);
         }
         self.create_lines(segments, &support, &mut report, &mut touched);

@@ -98,6 +98,9 @@ pub(crate) struct Feature {
     pub created_step: u64,
     /// Last update step at which it was matched (or created).
     pub last_seen_step: u64,
+    /// Updates since the last match in which the scan saw through the line
+    /// ([`DropConfig::repeat`](crate::filter::DropConfig::repeat)).
+    pub contradicted: u32,
 }
 
 impl Feature {
@@ -176,6 +179,7 @@ mod tests {
             observations: 1,
             created_step: 0,
             last_seen_step: 0,
+            contradicted: 0,
         };
         f.reproject(line);
         for p in f.segment {

@@ -217,6 +217,82 @@ fn a_line_seen_once_and_then_seen_through_is_dropped() {
     }
 }
 
+/// A person who stood still while the robot saw them three times, then walked away: with the
+/// repeated drop rule the segment goes at the third scan that sees through its place (not
+/// before), a match in between starts the count again, and scans of a lost robot (no
+/// observation matched) never count. Without the rule (the default) it stays.
+#[test]
+fn a_line_seen_a_few_times_goes_after_repeated_contradictions_of_a_healthy_association() {
+    let pose = Pose2::IDENTITY;
+    let wall = || seen((-4.0, 3.0), (4.0, 3.0), pose);
+    let person = || seen((-0.3, 1.0), (0.3, 1.0), pose);
+    // Beams that pass y = 1 and hit the wall at y = 3.
+    let through: Vec<Point2<f64>> = (20..=160)
+        .map(|deg| {
+            let t = f64::from(deg).to_radians();
+            Point2::new(3.0 * t.cos() / t.sin(), 3.0)
+        })
+        .collect();
+    let scan = |segments: Vec<LineObservation>| {
+        let mut e = extraction(segments);
+        e.points = through.clone();
+        e.point_segment = vec![None; through.len()];
+        e
+    };
+    for filter in FILTERS {
+        let mut config = SlamConfig { filter, ..SlamConfig::default() };
+        config.drop.max_observations_repeated = 30;
+        config.drop.repeat = 3;
+        let setup = |config: SlamConfig| {
+            let mut slam = Slam::new(config);
+            let first = slam.update(&extraction(vec![wall(), person()]));
+            let id = first.new_lines[1];
+            for _ in 0..2 {
+                slam.predict(&still());
+                let r = slam.update(&extraction(vec![wall(), person()]));
+                assert_eq!(r.num_matched(), 2, "{filter}: {r:?}");
+            }
+            (slam, id)
+        };
+        let alive = |slam: &Slam, id: LineId| slam.lines().iter().any(|l| l.id == id);
+
+        let (mut slam, id) = setup(config);
+        for k in 1..=3 {
+            slam.predict(&still());
+            let r = slam.update(&scan(vec![wall()]));
+            assert_eq!(r.removed.contains(&id), k == 3, "{filter}, contradicting scan {k}: {r:?}");
+            assert_eq!(alive(&slam, id), k < 3, "{filter}, contradicting scan {k}");
+        }
+
+        // Two contradictions, a match, two more: the count started again.
+        let (mut slam, id) = setup(config);
+        for segments in [vec![wall()], vec![wall()], vec![wall(), person()], vec![wall()], vec![wall()]] {
+            slam.predict(&still());
+            slam.update(&scan(segments));
+        }
+        assert!(alive(&slam, id), "{filter}: a match in between restarts the count");
+
+        // A lost robot: its one observation matches nothing (a wall in a new place each time)
+        // while the scan sees through the person; five such scans drop nothing.
+        let (mut slam, id) = setup(config);
+        for k in 0..5 {
+            slam.predict(&still());
+            let x = 6.0 + f64::from(k);
+            let r = slam.update(&scan(vec![seen((x, -4.0), (x, 4.0), pose)]));
+            assert_eq!(r.num_matched(), 0, "{filter}: {r:?}");
+        }
+        assert!(alive(&slam, id), "{filter}: an unhealthy association must not drop lines seen three times");
+
+        // The default has no repeated rule.
+        let (mut slam, id) = setup(SlamConfig { filter, ..SlamConfig::default() });
+        for _ in 0..5 {
+            slam.predict(&still());
+            slam.update(&scan(vec![wall()]));
+        }
+        assert!(alive(&slam, id), "{filter}: the default keeps lines seen three times");
+    }
+}
+
 #[test]
 fn a_wall_through_the_map_origin_is_one_line() {
     // The wall y = 0, x ∈ [2, 6] passes through the start pose's extension: its map r is ≈ 0

@@ -476,6 +476,7 @@ mod tests {
             corners: vec![corner(0, 1), corner(1, 2), corner(2, 0)],
             points: vec![Point2::origin(); 4],
             point_segment: vec![Some(0), Some(1), Some(2), None],
+            origins: Vec::new(),
         };
         condition(&mut extraction, Conditioning { min_points: 5, sigma_floor: [0.01, 0.02] });
         assert_eq!(extraction.segments.iter().map(|s| s.num_points).collect::<Vec<_>>(), vec![10, 12]);

@@ -205,6 +205,7 @@ pub fn simulated_slam(filter: FilterKind) -> SlamConfig {
     let mut slam = SlamConfig { filter, ..SlamConfig::default() };
     if filter != FilterKind::Particle {
         slam.drop.max_observations = 4;
+        slam.drop.max_observations_repeated = 30;
     }
     slam
 }

@@ -14,7 +14,11 @@
 //! [`ExplorerConfig::min_clearance_margin`] only where they must (doors); wall following keeps to
 //! the middle and slows down where the free width across the robot is small. Something new in the
 //! way (a person walking by): the robot stops and waits up to [`ExplorerConfig::block_wait`]
-//! seconds, then goes around it (follows it as a wall).
+//! seconds, then goes around it (follows it as a wall). The end: when every chain is closed while
+//! the map holds a young line (seen fewer than [`ExplorerConfig::settle_observations`] times), the
+//! robot first stands still until none is left, at most [`ExplorerConfig::settle_time`]: a person
+//! seen by the last scans walks on and is seen through (the drop rule removes the line), a real
+//! wall seen again joins a chain, and exploration goes on if that chain is open.
 
 use crate::policy::grid::OccupancyGrid;
 use crate::policy::snapshot::MapSnapshot;
@@ -187,6 +191,12 @@ pub struct ExplorerConfig {
     /// Something new in the way: wait this long for it to clear before going around, s
     /// (default 4).
     pub block_wait: f64,
+    /// Every chain closed while a young line is in the map: stand still at most this long before
+    /// ending (or going on), s (default 3; 0 ends at once) ...
+    pub settle_time: f64,
+    /// ... young: seen fewer times than this (default 5: the simulated runs' drop rule removes
+    /// lines seen up to 4 times at the first scan that sees through them).
+    pub settle_observations: u32,
     /// Something new within this distance ahead of the body (and the caution half width to
     /// either side) slows the robot to the caution speed, m (default 1.2) ...
     pub caution_range: f64,
@@ -275,6 +285,8 @@ impl Default for ExplorerConfig {
             travel_turn_clearance: 0.5,
             travel_timeout: 120.0,
             block_wait: 4.0,
+            settle_time: 3.0,
+            settle_observations: 5,
             caution_range: 1.2,
             caution_half_width: 0.9,
             caution_speed: 0.15,
@@ -328,6 +340,9 @@ enum Mode {
     /// Something new blocks the way: stand still until it clears (then resume) or until `until`
     /// (then go around it).
     Wait { until: f64, resume: Box<Mode> },
+    /// Every chain was closed with a young line in the map: stand still until none is left or
+    /// until `until`.
+    Settle { until: f64 },
     /// The run is over.
     Done(EndReason),
 }
@@ -434,6 +449,7 @@ impl Explorer {
             Mode::Travel { .. } => "travelling to an open end",
             Mode::Backoff { .. } => "backing off",
             Mode::Wait { .. } => "waiting for the way to clear",
+            Mode::Settle { .. } => "settling",
             Mode::Done(_) => "done",
         }
     }
@@ -447,7 +463,7 @@ impl Explorer {
             match mode {
                 Mode::Travel { path, .. } => path.last().copied(),
                 Mode::Backoff { resume, .. } | Mode::Wait { resume, .. } => of(resume),
-                Mode::FindWall | Mode::Follow { .. } | Mode::Done(_) => None,
+                Mode::FindWall | Mode::Follow { .. } | Mode::Settle { .. } | Mode::Done(_) => None,
             }
         }
         of(&self.mode)
@@ -656,6 +672,13 @@ impl Explorer {
                 };
                 Twist { v, omega }
             }
+            Mode::Settle { until } => {
+                let until = *until;
+                if time >= until || !self.has_young(map) {
+                    return self.choose_next(time, map);
+                }
+                Twist::default()
+            }
             Mode::Done(_) => Twist::default(),
         }
     }
@@ -770,6 +793,11 @@ impl Explorer {
         &self.grid
     }
 
+    /// The map holds a line seen fewer than [`ExplorerConfig::settle_observations`] times.
+    fn has_young(&self, map: &MapSnapshot) -> bool {
+        map.lines.iter().any(|l| l.observations < self.config.settle_observations)
+    }
+
     /// After a contour closed (or a travel failed): go to the nearest reachable open end, or end.
     fn choose_next(&mut self, time: f64, map: &MapSnapshot) -> Twist {
         let c = self.config;
@@ -784,6 +812,11 @@ impl Explorer {
                 .collect();
             if candidates.is_empty() {
                 let all_closed = chains.iter().all(|ch| ch.closed) && open_ends(chains).next().is_none();
+                let settled = matches!(self.mode, Mode::Settle { .. });
+                if all_closed && !settled && c.settle_time > 0.0 && self.has_young(map) {
+                    self.mode = Mode::Settle { until: time + c.settle_time };
+                    return Twist::default();
+                }
                 self.mode =
                     Mode::Done(if all_closed { EndReason::AllChainsClosed } else { EndReason::NoReachableOpenEnds });
                 return Twist::default();

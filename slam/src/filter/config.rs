@@ -292,6 +292,13 @@ impl Default for MergeConfig {
 /// [`MergeConfig::duplicate_distance`] of another map segment with more observations, nearer to
 /// that one than to the suspect (the scan explains the place by a known wall: the suspect was a
 /// bad fit, e.g. a segment cutting a corner or overshooting it at an angle).
+///
+/// Lines seen more often, up to [`DropConfig::max_observations_repeated`], go when the scan
+/// contradicts them in [`DropConfig::repeat`] updates since they were last matched: a person
+/// who stood still while the robot passed, then walked away, or a box that was moved. Only
+/// updates whose association is healthy count (no recovery, at least half of the valid
+/// observations matched): a robot that lost its pose sees through every wall at once and must
+/// not erase its map.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DropConfig {
     /// Lines with at most this many observations are suspects (default 1: seen once). Set to
@@ -303,11 +310,30 @@ pub struct DropConfig {
     pub fraction: f64,
     /// Contradicted samples needed at least (default 3).
     pub min_samples: usize,
+    /// Lines with more than [`DropConfig::max_observations`] and at most this many
+    /// observations go after [`DropConfig::repeat`] contradicting updates (default 0: off;
+    /// simulated runs use 30).
+    pub max_observations_repeated: u32,
+    /// Contradicting updates since the last match that drop a line of the repeated rule
+    /// (default 3).
+    pub repeat: u32,
+    /// [`DropConfig::fraction`] of the repeated rule, which counts only beams
+    /// that pass through the line (default 0.8: the ends of a short map segment that overshoots
+    /// its wall by a beam spacing are seen past).
+    pub repeated_fraction: f64,
 }
 
 impl Default for DropConfig {
     fn default() -> Self {
-        DropConfig { max_observations: 1, margin: 0.2, fraction: 0.5, min_samples: 3 }
+        DropConfig {
+            max_observations: 1,
+            margin: 0.2,
+            fraction: 0.5,
+            min_samples: 3,
+            max_observations_repeated: 0,
+            repeat: 3,
+            repeated_fraction: 0.8,
+        }
     }
 }
 

@@ -4,8 +4,8 @@
 //! ([`MapChange`](super::MapChange)). Also the helpers that grow a map segment only over the
 //! stretches its scan points cover.
 
-use super::beams::BeamIndex;
-use super::{EkfSlam, MapChange, RejectReason, UpdateReport};
+use super::beams::{seen_through, BeamIndex};
+use super::{DropConfig, EkfSlam, MapChange, RejectReason, UpdateReport};
 use crate::features::{Extraction, LineObservation};
 use crate::geometry::{Line, Pose2, Segment};
 use crate::map::{line_difference, Feature, LineId, MapLine, SegmentExtent};
@@ -77,6 +77,7 @@ impl EkfSlam {
                 observations: 1,
                 created_step: self.step,
                 last_seen_step: self.step,
+                contradicted: 0,
             });
             report.observations[i].created = Some(id);
             report.new_lines.push(id);
@@ -155,6 +156,7 @@ impl EkfSlam {
             f.observations += drop_feature.observations;
             f.last_seen_step = f.last_seen_step.max(drop_feature.last_seen_step);
             f.created_step = f.created_step.min(drop_feature.created_step);
+            f.contradicted = 0;
             self.relabel_links(drop_id, keep_id);
             report.merged.push((keep_id, drop_id));
             report.changes.push(MapChange::Merged { from: drop_id, into: keep_id });
@@ -232,24 +234,34 @@ impl EkfSlam {
             .collect();
     }
 
-    /// The drop rule of [`DropConfig`].
+    /// The drop rule of [`DropConfig`]: lines seen at most `max_observations` times go at the
+    /// first update that sees through them, lines seen up to `max_observations_repeated` times
+    /// after `repeat` such updates of a healthy association since their last match.
     pub(super) fn drop_contradicted(&mut self, extraction: &Extraction, report: &mut UpdateReport) {
-        if self.config.drop.max_observations == 0 || extraction.points.is_empty() {
+        let rule = self.config.drop;
+        if extraction.points.is_empty() {
+            return;
+        }
+        let valid = report.observations.iter().filter(|o| o.rejected != Some(RejectReason::InvalidObservation)).count();
+        let healthy = !report.recovered && 2 * report.num_matched() >= valid;
+        let limit =
+            if healthy { rule.max_observations.max(rule.max_observations_repeated) } else { rule.max_observations };
+        if limit == 0 {
             return;
         }
         let suspects: Vec<LineId> = self
             .features
             .iter()
-            .filter(|f| f.observations <= self.config.drop.max_observations && f.last_seen_step < self.step)
+            .filter(|f| f.observations <= limit && f.last_seen_step < self.step)
             .map(|f| f.id)
             .collect();
         if suspects.is_empty() {
             return;
         }
-        let beams = BeamIndex::new(&extraction.points);
+        let beams = BeamIndex::new(&extraction.points, &extraction.origins);
         let pose = self.estimator.pose();
+        let robot = Point2::new(pose.x, pose.y);
         let matched_now: HashSet<LineId> = report.observations.iter().filter_map(|o| o.matched).collect();
-        let explain_distance = self.config.merge.duplicate_distance;
         for id in suspects {
             if matched_now.contains(&id) {
                 continue;
@@ -257,57 +269,19 @@ impl EkfSlam {
             let Some(slot) = self.slot_of(id) else {
                 continue;
             };
-            let [p, q] = self.features[slot].segment.points();
-            let suspect_line = self.estimator.line(slot);
-            // Better-observed segments near the suspect that could explain its scan points.
-            let reach = self.config.drop.margin + explain_distance;
-            let explainers: Vec<(Line, SegmentExtent)> = if explain_distance > 0.0 {
-                (0..self.features.len())
-                    .filter(|&o| {
-                        let f = &self.features[o];
-                        o != slot
-                            && f.observations > self.features[slot].observations
-                            && segments_near(f.segment, Segment::new(p, q), reach)
-                    })
-                    .map(|o| {
-                        let line = self.estimator.line(o);
-                        (line, self.features[o].extent(line))
-                    })
-                    .collect()
-            } else {
-                Vec::new()
-            };
-            let length = (q - p).norm();
-            let samples = ((length / 0.1).ceil() as usize).clamp(2, 50);
-            let (mut through, mut looked) = (0usize, 0usize);
-            for k in 0..=samples {
-                let t = k as f64 / samples as f64;
-                let in_robot = pose.inverse_transform_point(p + (q - p) * t);
-                let range = in_robot.coords.norm();
-                if range < 0.1 {
-                    continue;
-                }
-                let bearing = in_robot.y.atan2(in_robot.x);
-                if let Some(hit) = beams.range_at(bearing, 1.5f64.to_radians()) {
-                    looked += 1;
-                    if hit > range + self.config.drop.margin {
-                        through += 1;
-                    } else if (hit - range).abs() <= self.config.drop.margin && !explainers.is_empty() {
-                        let hit_in_map = pose.transform_point(Point2::from(in_robot.coords * (hit / range)));
-                        let own = suspect_line.signed_distance(hit_in_map).abs();
-                        let explained = explainers.iter().any(|(line, extent)| {
-                            let d = line.signed_distance(hit_in_map).abs();
-                            let s = line.abscissa(hit_in_map);
-                            d <= explain_distance
-                                && d < own
-                                && s >= extent.start - explain_distance
-                                && s <= extent.end + explain_distance
-                        });
-                        through += usize::from(explained);
-                    }
-                }
+            // No beam reaches a segment farther than the farthest hit by more than the margin.
+            if self.features[slot].segment.distance_to_point(robot) > beams.max_range() + rule.margin {
+                continue;
             }
-            if through >= self.config.drop.min_samples && through as f64 >= self.config.drop.fraction * looked as f64 {
+            if !self.contradicted(slot, &beams, pose) {
+                continue;
+            }
+            let f = &mut self.features[slot];
+            let gone = f.observations <= rule.max_observations || {
+                f.contradicted += 1;
+                f.contradicted >= rule.repeat
+            };
+            if gone {
                 self.estimator.remove_line(slot);
                 self.features.remove(slot);
                 self.corner_links.retain(|&(a, b)| a != id && b != id);
@@ -315,6 +289,39 @@ impl EkfSlam {
                 report.changes.push(MapChange::Dropped(id));
             }
         }
+    }
+
+    /// The contradiction test of [`DropConfig`] for the line in `slot` against the scan seen
+    /// from `pose` ([`seen_through`]). Lines of the first rule (seen at most `max_observations`
+    /// times) also count hits that a better-observed line near them explains; lines of the
+    /// repeated rule only beams that pass through them: the far face of a small box seen from
+    /// behind has its near face's hits within the margin, and they must not erase it.
+    fn contradicted(&self, slot: usize, beams: &BeamIndex, pose: Pose2) -> bool {
+        let rule = self.config.drop;
+        let [p, q] = self.features[slot].segment.points();
+        let suspect_line = self.estimator.line(slot);
+        let young = self.features[slot].observations <= rule.max_observations;
+        let explain_distance = if young { self.config.merge.duplicate_distance } else { 0.0 };
+        // Better-observed segments near the suspect that could explain its scan points.
+        let reach = rule.margin + explain_distance;
+        let explainers: Vec<(Line, SegmentExtent)> = if explain_distance > 0.0 {
+            (0..self.features.len())
+                .filter(|&o| {
+                    let f = &self.features[o];
+                    o != slot
+                        && f.observations > self.features[slot].observations
+                        && segments_near(f.segment, Segment::new(p, q), reach)
+                })
+                .map(|o| {
+                    let line = self.estimator.line(o);
+                    (line, self.features[o].extent(line))
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let rule = if young { rule } else { DropConfig { fraction: rule.repeated_fraction, ..rule } };
+        seen_through(beams, pose, Segment::new(p, q), suspect_line, &explainers, &rule, explain_distance)
     }
 }
 

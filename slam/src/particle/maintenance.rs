@@ -8,7 +8,8 @@
 use super::map::{LineMap, MapEntry};
 use crate::features::LineObservation;
 use crate::filter::{
-    grow_by_pieces, new_line_extent, observation_model, support_pieces, BeamIndex, DropConfig, MergeConfig,
+    grow_by_pieces, new_line_extent, observation_model, seen_through, support_pieces, BeamIndex, DropConfig,
+    MergeConfig,
 };
 use crate::geometry::{wrap_angle, Line, Pose2, Segment};
 use crate::map::{flip_covariance, line_difference, LineId, SegmentExtent};
@@ -250,34 +251,7 @@ pub(crate) fn drop_seen_through(
                 }
             }
         }
-        let samples = (((q - p).norm() / 0.1).ceil() as usize).clamp(2, 50);
-        let (mut through, mut looked) = (0usize, 0usize);
-        for k in 0..=samples {
-            let in_robot = pose.inverse_transform_point(p + (q - p) * (k as f64 / samples as f64));
-            let range = in_robot.coords.norm();
-            if range < 0.1 {
-                continue;
-            }
-            if let Some(hit) = beams.range_at(in_robot.y.atan2(in_robot.x), 1.5f64.to_radians()) {
-                looked += 1;
-                if hit > range + config.margin {
-                    through += 1;
-                } else if (hit - range).abs() <= config.margin && !explainers.is_empty() {
-                    let hit_in_map = pose.transform_point(Point2::from(in_robot.coords * (hit / range)));
-                    let own = e.line.signed_distance(hit_in_map).abs();
-                    let explained = explainers.iter().any(|(line, extent)| {
-                        let d = line.signed_distance(hit_in_map).abs();
-                        let s = line.abscissa(hit_in_map);
-                        d <= explain_distance
-                            && d < own
-                            && s >= extent.start - explain_distance
-                            && s <= extent.end + explain_distance
-                    });
-                    through += usize::from(explained);
-                }
-            }
-        }
-        if through >= config.min_samples && through as f64 >= config.fraction * looked as f64 {
+        if seen_through(beams, pose, Segment::new(p, q), e.line, &explainers, config, explain_distance) {
             let links = e.links.clone();
             map.remove(id);
             for l in links {

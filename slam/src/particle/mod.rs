@@ -231,7 +231,7 @@ impl ParticleSlam {
         let segments = &extraction.segments;
         let valid: Vec<bool> = segments.iter().map(observation_is_valid).collect();
         let support = support_points(extraction);
-        let beams = BeamIndex::new(&extraction.points);
+        let beams = BeamIndex::new(&extraction.points, &extraction.origins);
         let max_range = extraction.points.iter().map(|p| p.coords.norm()).filter(|r| r.is_finite()).fold(0.0, f64::max);
         let before = self.best().map.clone();
         // The new-feature likelihood of each observation, once for all particles (at the best

@@ -184,7 +184,7 @@ pub fn observe(world: &World, pose_world_robot: Pose2, scanner: &Scanner, rng: &
         }
     }
     let point_segment = vec![None; points.len()];
-    Observed { extraction: Extraction { segments, corners, points, point_segment }, sources }
+    Observed { extraction: Extraction { segments, corners, points, point_segment, origins: Vec::new() }, sources }
 }
 
 /// The odometry a robot measures for the true motion `delta`: delta plus noise drawn from the
