@@ -261,7 +261,6 @@ impl Pipeline {
                 }
             }
             let predicted = self.slam.pose();
-            let before = self.steps.as_ref().map(|_| self.slam.lines());
             let corrected = self.calibration.as_ref().map(|c| c.correct(&frame.scans));
             self.extractor.extract_into(corrected.as_ref().unwrap_or(&frame.scans), &mut self.extraction);
             if let Some(c) = self.config.conditioning {
@@ -289,8 +288,8 @@ impl Pipeline {
             if self.config.keep_scan_points && self.record.updates.len() % POINT_EVERY == 1 {
                 self.record.points.extend(self.extraction.points.iter().step_by(2).map(|p| pose.transform_point(*p)));
             }
-            if let (Some(steps), Some(before)) = (&mut self.steps, before) {
-                steps.update(t, &self.slam, before, &self.extraction, &self.report, known)?;
+            if let Some(steps) = &mut self.steps {
+                steps.update(t, &self.slam, &self.extraction, &self.report, known)?;
             }
             (pose, self.slam.pose_covariance())
         } else {

@@ -60,7 +60,8 @@ struct RawStep {
     t: f64,
     pose: Pose2,
     cov: Matrix3<f64>,
-    before: Vec<MapLine>,
+    /// The map after the update (the map before it is the previous step's `after`: between
+    /// updates the filter's prediction moves only the pose).
     after: Vec<MapLine>,
     links: Vec<(LineId, LineId)>,
     extraction: Extraction,
@@ -252,7 +253,8 @@ impl StepRecorder {
         self.send(Message::Sides(Box::new(sides.clone())))
     }
 
-    /// Records one update: `before` is the map before it, `slam` the filter after it.
+    /// Records one update: `slam` is the filter after it (the map before it is the one the
+    /// previous update left, kept by the worker).
     ///
     /// # Errors
     /// The worker stopped on an I/O error.
@@ -260,7 +262,6 @@ impl StepRecorder {
         &mut self,
         t: f64,
         slam: &Slam,
-        before: Vec<MapLine>,
         extraction: &Extraction,
         report: &UpdateReport,
         known: FrameTruth,
@@ -270,7 +271,6 @@ impl StepRecorder {
             t,
             pose: slam.pose(),
             cov: slam.pose_covariance(),
-            before,
             after: slam.lines(),
             links: slam.corner_links(),
             extraction: extraction.clone(),
@@ -338,7 +338,8 @@ impl Worker {
                         }
                         self.writer.write_step(&record)?;
                     }
-                    self.pending = Some(self.record(step, &raw));
+                    let before = std::mem::take(&mut self.last_lines);
+                    self.pending = Some(self.record(step, &raw, &before));
                     chains_built = false;
                     self.last_lines = raw.after;
                     self.last_links = raw.links;
@@ -373,8 +374,8 @@ impl Worker {
         self.previous_chains = chains;
     }
 
-    fn record(&mut self, step: usize, raw: &RawStep) -> StepRecord {
-        let RawStep { t, pose, cov, before, after, extraction, report, known, state, particles, .. } = raw;
+    fn record(&mut self, step: usize, raw: &RawStep, before: &[MapLine]) -> StepRecord {
+        let RawStep { t, pose, cov, after, extraction, report, known, state, particles, .. } = raw;
         let (pose, cov, known) = (*pose, *cov, *known);
         // Map changes: the two maps by id (both sorted by id).
         let mut changes = Vec::new();
