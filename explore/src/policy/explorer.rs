@@ -29,6 +29,11 @@ use smartrob_slam::chain::{Chain, OpenEnd, SideCoverage};
 use smartrob_slam::{wrap_angle, Pose2};
 use std::f64::consts::FRAC_PI_2;
 
+/// The largest line id of the map (0 when empty).
+fn newest_line(map: &MapSnapshot) -> u32 {
+    map.lines.iter().map(|l| l.id.0).max().unwrap_or(0)
+}
+
 /// Which side the followed wall is kept on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum Side {
@@ -341,8 +346,9 @@ enum Mode {
     /// (then go around it).
     Wait { until: f64, resume: Box<Mode> },
     /// Every chain was closed with a young line in the map: stand still until none is left or
-    /// until `until`.
-    Settle { until: f64 },
+    /// until `until`, then until a step that creates no line (at most one second more);
+    /// `newest` is the largest line id seen while settling.
+    Settle { until: f64, newest: u32 },
     /// The run is over.
     Done(EndReason),
 }
@@ -672,9 +678,13 @@ impl Explorer {
                 };
                 Twist { v, omega }
             }
-            Mode::Settle { until } => {
+            Mode::Settle { until, newest } => {
                 let until = *until;
-                if time >= until || !self.has_young(map) {
+                let latest = newest_line(map);
+                let fresh = latest > *newest;
+                *newest = (*newest).max(latest);
+                // A line created by this very scan is judged by the next ones.
+                if !self.has_young(map) || (time >= until && !fresh) || time >= until + 1.0 {
                     return self.choose_next(time, map);
                 }
                 Twist::default()
@@ -814,7 +824,7 @@ impl Explorer {
                 let all_closed = chains.iter().all(|ch| ch.closed) && open_ends(chains).next().is_none();
                 let settled = matches!(self.mode, Mode::Settle { .. });
                 if all_closed && !settled && c.settle_time > 0.0 && self.has_young(map) {
-                    self.mode = Mode::Settle { until: time + c.settle_time };
+                    self.mode = Mode::Settle { until: time + c.settle_time, newest: newest_line(map) };
                     return Twist::default();
                 }
                 self.mode =
