@@ -1019,6 +1019,75 @@ mod tests {
         Explorer::new(config, &RobotConfig::default())
     }
 
+    /// A 4 × 4 m room of four walls seen 50 times each, corner-linked (one closed chain), with
+    /// `extra` lines on top.
+    fn closed_room(extra: &[(u32, [f64; 4], u32)]) -> MapSnapshot {
+        let line = |id: u32, [ax, ay, bx, by]: [f64; 4], observations: u32| {
+            let (a, b) = (Point2::new(ax, ay), Point2::new(bx, by));
+            let l = smartrob_slam::Line::through(a, b).unwrap();
+            let segment = if l.abscissa(a) <= l.abscissa(b) { Segment::new(a, b) } else { Segment::new(b, a) };
+            smartrob_slam::map::MapLine {
+                id: smartrob_slam::map::LineId(id),
+                line: l,
+                covariance: nalgebra::Matrix2::identity() * 1e-6,
+                segment,
+                observations,
+            }
+        };
+        let corners = [[-2.0, -2.0], [2.0, -2.0], [2.0, 2.0], [-2.0, 2.0]];
+        let mut lines: Vec<_> = (0..4)
+            .map(|k| {
+                let (a, b) = (corners[k], corners[(k + 1) % 4]);
+                line(k as u32, [a[0], a[1], b[0], b[1]], 50)
+            })
+            .collect();
+        lines.extend(extra.iter().map(|&(id, ends, n)| line(id, ends, n)));
+        let id = smartrob_slam::map::LineId;
+        let links = vec![(id(0), id(1)), (id(1), id(2)), (id(2), id(3)), (id(0), id(3))];
+        MapSnapshot::new(Pose2::new(0.0, 0.0, 0.0), Matrix3::identity() * 1e-6, lines, links, ChainConfig::default())
+    }
+
+    /// Every chain closed: with no young line the run ends at once; with a line seen once
+    /// (a person seen by the last scan) the robot stands still until it is gone or the settle
+    /// time is up, and not at a step whose scan created a line.
+    #[test]
+    fn every_chain_closed_with_a_young_line_left_settles_before_ending() {
+        let config = ExplorerConfig::default();
+        let room = closed_room(&[]);
+        let closed = room.chains_with(&SideCoverage::default()).iter().all(|c| c.closed);
+        assert!(closed, "the test room must be one closed chain");
+        let mut explorer = explorer(config);
+        explorer.choose_next(10.0, &room);
+        assert_eq!(explorer.ended(), Some(EndReason::AllChainsClosed));
+
+        let person = closed_room(&[(7, [0.0, 0.5, 0.3, 0.5], 1)]);
+        let mut explorer = explorer_with_settle(config);
+        let still = explorer.choose_next(10.0, &person);
+        assert_eq!(explorer.mode_name(), "settling");
+        assert!(still.v == 0.0 && still.omega == 0.0, "{still:?}");
+        explorer.step(11.0, false, &[], &person);
+        assert_eq!(explorer.mode_name(), "settling", "the young line is still there");
+        // It was seen through and dropped: the run ends.
+        explorer.step(11.1, false, &[], &room);
+        assert_eq!(explorer.ended(), Some(EndReason::AllChainsClosed));
+
+        // A line that stays young: the settle time is up, but the step's scan created one.
+        let mut explorer = explorer_with_settle(config);
+        explorer.choose_next(10.0, &person);
+        let newer = closed_room(&[(7, [0.0, 0.5, 0.3, 0.5], 1), (8, [1.0, 0.5, 1.3, 0.5], 1)]);
+        explorer.step(10.0 + config.settle_time + 0.1, false, &[], &newer);
+        assert_eq!(explorer.mode_name(), "settling", "a line born at this step is judged by the next");
+        explorer.step(10.0 + config.settle_time + 0.2, false, &[], &newer);
+        assert_eq!(explorer.ended(), Some(EndReason::AllChainsClosed));
+    }
+
+    /// An explorer whose progress clock starts at the settle test's time (no `stuck` end).
+    fn explorer_with_settle(config: ExplorerConfig) -> Explorer {
+        let mut e = explorer(config);
+        e.progress_anchor = (Point2::origin(), 10.0);
+        e
+    }
+
     #[test]
     fn bump_backs_off_turns_away_and_resumes() {
         let map = empty_map();
