@@ -370,7 +370,7 @@ impl EkfSlam {
         // Recovery from an odometry failure (a collision, wheel slip): when most observations
         // fail against a map that should explain them, retry with the pose covariance inflated
         // and keep the retry if it pairs clearly more.
-        let valid = report.observations.iter().filter(|o| o.rejected != Some(RejectReason::InvalidObservation)).count();
+        let valid = report.num_valid();
         let paired = choice.iter().flatten().count();
         if let Some(sigma) = self.config.recovery.sigma {
             if !self.features.is_empty() && valid >= self.config.recovery.min_observations && 3 * paired < valid {

@@ -29,11 +29,6 @@ use smartrob_slam::chain::{Chain, OpenEnd, SideCoverage};
 use smartrob_slam::{wrap_angle, Pose2};
 use std::f64::consts::FRAC_PI_2;
 
-/// The largest line id of the map (0 when empty).
-fn newest_line(map: &MapSnapshot) -> u32 {
-    map.lines.iter().map(|l| l.id.0).max().unwrap_or(0)
-}
-
 /// Which side the followed wall is kept on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum Side {
@@ -900,6 +895,11 @@ impl Explorer {
             * scan.narrow_speed_fraction(c, self.body);
         Twist { v, omega }
     }
+}
+
+/// The largest line id of the map (0 when empty): a larger one later means a new line.
+fn newest_line(map: &MapSnapshot) -> u32 {
+    map.lines.iter().map(|l| l.id.0).max().unwrap_or(0)
 }
 
 /// Every open end of the chains.

@@ -242,8 +242,7 @@ impl EkfSlam {
         if extraction.points.is_empty() {
             return;
         }
-        let valid = report.observations.iter().filter(|o| o.rejected != Some(RejectReason::InvalidObservation)).count();
-        let healthy = !report.recovered && 2 * report.num_matched() >= valid;
+        let healthy = !report.recovered && 2 * report.num_matched() >= report.num_valid();
         let limit =
             if healthy { rule.max_observations.max(rule.max_observations_repeated) } else { rule.max_observations };
         if limit == 0 {

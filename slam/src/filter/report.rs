@@ -114,4 +114,10 @@ impl UpdateReport {
     pub fn num_matched(&self) -> usize {
         self.observations.iter().filter(|o| o.matched.is_some()).count()
     }
+
+    /// Number of observations that were valid (finite, with a usable covariance).
+    #[must_use]
+    pub fn num_valid(&self) -> usize {
+        self.observations.iter().filter(|o| o.rejected != Some(RejectReason::InvalidObservation)).count()
+    }
 }

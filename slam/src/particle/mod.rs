@@ -232,7 +232,7 @@ impl ParticleSlam {
         let valid: Vec<bool> = segments.iter().map(observation_is_valid).collect();
         let support = support_points(extraction);
         let beams = BeamIndex::new(&extraction.points, &extraction.origins);
-        let max_range = extraction.points.iter().map(|p| p.coords.norm()).filter(|r| r.is_finite()).fold(0.0, f64::max);
+        let max_range = beams.max_range();
         let before = self.best().map.clone();
         // The new-feature likelihood of each observation, once for all particles (at the best
         // particle's predicted pose and covariance; the prediction covariance is the same for
