@@ -222,6 +222,14 @@ pub struct ExplorerConfig {
     pub tip_goal_distance: f64,
     /// ... reached within this, m (default 0.3).
     pub tip_goal_radius: f64,
+    /// The end of a face seen from one side only whose wall goes on (a thick wall: its other
+    /// face runs on beyond the end): the goal beyond the end lies this far out on the seen side,
+    /// m (default 0.7, the follow distance) ...
+    pub face_goal_offset: f64,
+    /// ... reached within this, m (default 0.45; where no path leads there, the goal beyond the
+    /// end). Without it, the goal beyond the end, on the wall's line, was often reached on the
+    /// far side of a thin wall: 0.15 m walls in generated floors left a face's end open.
+    pub face_goal_radius: f64,
     /// Open ends this close to a set-aside one are set aside too, m (default 0.5).
     pub set_aside_radius: f64,
     /// After a contour closes, its open ends this close to where it was joined are set aside, m
@@ -296,6 +304,8 @@ impl Default for ExplorerConfig {
             goal_radius: 0.9,
             tip_goal_distance: 0.8,
             tip_goal_radius: 0.3,
+            face_goal_offset: 0.70,
+            face_goal_radius: 0.45,
             set_aside_radius: 0.5,
             joined_radius: 1.0,
             keyframe_distance: 0.3,
@@ -395,6 +405,11 @@ pub struct Explorer {
     progress_anchor: (Point2<f64>, f64),
     stats: ExplorerStats,
     blacklist: Vec<Point2<f64>>,
+    /// The side the wall is kept on now: [`ExplorerConfig::side`], or the other one while an
+    /// open end that one pass round its contour left open is followed again.
+    side: Side,
+    /// Open ends already followed again with the other side.
+    retried: Vec<Point2<f64>>,
 }
 
 impl Explorer {
@@ -417,6 +432,8 @@ impl Explorer {
             progress_anchor: (Point2::origin(), 0.0),
             stats: ExplorerStats::default(),
             blacklist: Vec::new(),
+            side: config.side,
+            retried: Vec::new(),
         }
     }
 
@@ -490,7 +507,7 @@ impl Explorer {
         }
 
         self.gather_control_points(pose, points_in_robot, map);
-        let scan = ScanView::new(&self.points_for_control, &c, self.body);
+        let scan = ScanView::new(&self.points_for_control, &c, self.side, self.body);
         if bumper && !matches!(self.mode, Mode::Backoff { .. }) {
             self.stats.bumps += 1;
             let resume = match std::mem::replace(&mut self.mode, Mode::FindWall) {
@@ -549,7 +566,7 @@ impl Explorer {
                     return Twist { v: *direction * c.backoff_speed, omega: 0.0 };
                 }
                 if time < *turn_until {
-                    return Twist { v: 0.0, omega: -c.side.sign() * c.backoff_turn_rate };
+                    return Twist { v: 0.0, omega: -self.side.sign() * c.backoff_turn_rate };
                 }
                 self.mode = std::mem::replace(resume.as_mut(), Mode::FindWall);
                 Twist::default()
@@ -603,11 +620,28 @@ impl Explorer {
                     let (joined, target) = (*joined, *target);
                     // Open ends near where this contour was joined, and the one the robot came
                     // for, are still open after going around it: following them again would loop.
-                    let ends: Vec<Point2<f64>> = open_ends(map.chains_with(&self.sides)).map(|e| e.point).collect();
+                    // The one it came for gets a second pass with the wall on the other side
+                    // first: keeping to one side, the robot leaves an open end by the way it
+                    // came when the unseen part lies the other way (a dead-end slot beside it).
+                    let ends: Vec<OpenEnd> = open_ends(map.chains_with(&self.sides)).copied().collect();
+                    let mut again = None;
                     for end in ends {
-                        let came_for = target.is_some_and(|t| (end - t).norm() < c.set_aside_radius);
-                        if came_for || (end - joined).norm() < c.joined_radius {
-                            self.set_aside(end, "still open after following its contour");
+                        let came_for = target.is_some_and(|t| (end.point - t).norm() < c.set_aside_radius);
+                        let retried = self.retried.iter().any(|r| (r - end.point).norm() < c.set_aside_radius);
+                        if came_for && !retried && again.is_none() {
+                            again = Some(end);
+                        } else if came_for || (end.point - joined).norm() < c.joined_radius {
+                            self.set_aside(end.point, "still open after following its contour");
+                        }
+                    }
+                    if let Some(end) = again {
+                        self.retried.push(end.point);
+                        if self.travel_to(time, here, map, &end) {
+                            self.side = match c.side {
+                                Side::Left => Side::Right,
+                                Side::Right => Side::Left,
+                            };
+                            return Twist::default();
                         }
                     }
                     return self.choose_next(time, map);
@@ -809,7 +843,6 @@ impl Explorer {
         let pose = map.pose;
         let here = Point2::new(pose.x, pose.y);
         let chains = map.chains_with(&self.sides);
-        let min_clearance = self.body.half_width + c.min_clearance_margin;
         loop {
             let mut candidates: Vec<OpenEnd> = open_ends(chains)
                 .filter(|e| self.blacklist.iter().all(|b| (b - e.point).norm() > c.set_aside_radius))
@@ -827,46 +860,75 @@ impl Explorer {
                 return Twist::default();
             }
             candidates.sort_by(|a, b| (a.point - here).norm().total_cmp(&(b.point - here).norm()));
-            let end = candidates[0];
-            // Stand beyond the open end, on the free side, where the unseen continuation of the
-            // wall will come into view; at a thin-wall tip seen from one side, first beside the
-            // tip on the unseen side (from the door's middle, beyond the end, the tip's far side
-            // is not in view).
-            let beyond = (end.point + end.outward * c.goal_beyond_end, c.goal_radius);
-            let clearance = crate::policy::grid::Clearance {
-                least: min_clearance,
-                preferred: c.clearance.max(min_clearance),
-                soft: c.soft_clearance,
-            };
-            let path = self
-                .tip_goal(map, &end)
-                .and_then(|(goal, radius)| self.grid.plan(here, goal, clearance, radius))
-                .or_else(|| self.grid.plan(here, beyond.0, clearance, beyond.1));
-            match path {
-                Some(path) => {
-                    self.stats.paths_planned += 1;
-                    self.mode = Mode::Travel { path, next: 0, target: end.point, started: time };
-                    return Twist::default();
-                }
-                None => self.set_aside(end.point, "no collision-free path on the known grid"),
+            if self.travel_to(time, here, map, &candidates[0]) {
+                return Twist::default();
             }
+            self.set_aside(candidates[0].point, "no collision-free path on the known grid");
         }
+    }
+
+    /// Plans a path to `end` and travels along it (true), or leaves the mode alone (false: no
+    /// path on the known grid). The wall is kept on [`ExplorerConfig::side`] at the end.
+    fn travel_to(&mut self, time: f64, here: Point2<f64>, map: &MapSnapshot, end: &OpenEnd) -> bool {
+        let c = self.config;
+        let min_clearance = self.body.half_width + c.min_clearance_margin;
+        // Stand beyond the open end, on the free side, where the unseen continuation of the
+        // wall will come into view; at a thin-wall tip seen from one side, first beside the
+        // tip on the unseen side (from the door's middle, beyond the end, the tip's far side
+        // is not in view).
+        let beyond = (end.point + end.outward * c.goal_beyond_end, c.goal_radius);
+        let clearance = crate::policy::grid::Clearance {
+            least: min_clearance,
+            preferred: c.clearance.max(min_clearance),
+            soft: c.soft_clearance,
+        };
+        let path = self
+            .tip_goal(map, end)
+            .and_then(|(goal, radius)| self.grid.plan(here, goal, clearance, radius))
+            .or_else(|| self.grid.plan(here, beyond.0, clearance, beyond.1));
+        let Some(path) = path else { return false };
+        self.stats.paths_planned += 1;
+        self.side = c.side;
+        self.mode = Mode::Travel { path, next: 0, target: end.point, started: time };
+        true
     }
 
     /// The goal (and its radius) from which the unseen side of a thin-wall tip comes into view,
     /// when `end` is such a tip: its line was seen near the end from one side only.
+    /// When the end is that of a thick wall's face instead (its other face, parallel on the
+    /// unseen side, runs on beyond the end), the goal beyond the end on the seen side.
     fn tip_goal(&self, map: &MapSnapshot, end: &OpenEnd) -> Option<(Point2<f64>, f64)> {
+        let c = &self.config;
         let line = map.lines.iter().find(|l| l.id == end.line)?;
         let index = usize::from((line.segment[1] - end.point).norm() < (line.segment[0] - end.point).norm());
         let unseen = self.sides.unseen_side_near(line, index, map.chain_config.thin_tip_tolerance)?;
-        Some((end.point + unseen * self.config.tip_goal_distance, self.config.tip_goal_radius))
+        let chain = &map.chain_config;
+        let direction = line.line.direction();
+        let beyond = end.point + end.outward * c.goal_beyond_end;
+        let other_face = map.lines.iter().any(|other| {
+            if other.id == line.id || other.observations < chain.min_observations {
+                return false;
+            }
+            let parallel = other.line.direction().dot(&direction).abs() >= chain.max_parallel_angle.cos();
+            // Across the wall, on the unseen side.
+            let across = (other.segment.closest_point(end.point) - end.point).dot(&unseen);
+            parallel
+                && across > chain.min_wall_thickness
+                && across < chain.max_wall_thickness
+                && other.line.signed_distance(beyond).abs() < chain.max_wall_thickness
+                && other.segment.closest_point(beyond).coords.metric_distance(&beyond.coords) < chain.max_wall_thickness
+        });
+        if other_face {
+            return Some((beyond - unseen * c.face_goal_offset, c.face_goal_radius));
+        }
+        Some((end.point + unseen * c.tip_goal_distance, c.tip_goal_radius))
     }
 
     /// The wall-following controller on the nearest point on the followed side. In a narrow
     /// place it keeps to the middle and slows down.
     fn follow(&mut self, scan: &ScanView) -> Twist {
         let c = &self.config;
-        let sign = c.side.sign();
+        let sign = self.side.sign();
         // Turn away from an obstacle ahead until it is clear by a margin (no dithering between
         // turning away and turning back towards a wall behind, as in a concave corner).
         self.turning_away = scan.front_clearance < c.stop_distance
@@ -929,8 +991,8 @@ struct ScanView {
 }
 
 impl ScanView {
-    fn new(points: &[Point2<f64>], config: &ExplorerConfig, body: Body) -> Self {
-        let sign = config.side.sign();
+    fn new(points: &[Point2<f64>], config: &ExplorerConfig, side: Side, body: Body) -> Self {
+        let sign = side.sign();
         let mut front = f64::INFINITY;
         let mut travel_front = f64::INFINITY;
         let mut rear = f64::INFINITY;
@@ -1081,6 +1143,54 @@ mod tests {
         assert_eq!(explorer.ended(), Some(EndReason::AllChainsClosed));
     }
 
+    /// The end of a face seen from one side: a thin wall's tip is looked at from its unseen
+    /// side; a thick wall's face whose other face runs on beyond the end (the wall goes on
+    /// unseen) is approached beyond the end on the seen side, not across the wall.
+    #[test]
+    fn a_thick_walls_face_end_is_approached_on_its_seen_side_a_thin_tip_from_its_unseen_side() {
+        let config = ExplorerConfig::default();
+        let line = |id: u32, a: [f64; 2], b: [f64; 2]| {
+            let (a, b) = (Point2::new(a[0], a[1]), Point2::new(b[0], b[1]));
+            smartrob_slam::map::MapLine {
+                id: smartrob_slam::map::LineId(id),
+                line: smartrob_slam::Line::through(a, b).unwrap(),
+                covariance: nalgebra::Matrix2::identity() * 1e-6,
+                segment: Segment::new(a, b),
+                observations: 50,
+            }
+        };
+        // The face y = 0 from x = -3 to 0, seen from below; its end at x = 0 is open.
+        let face = line(0, [-3.0, 0.0], [0.0, 0.0]);
+        let end = OpenEnd { line: face.id, point: Point2::new(0.0, 0.0), outward: Vector2::new(1.0, 0.0) };
+        let snapshot = |lines: Vec<smartrob_slam::map::MapLine>| {
+            MapSnapshot::new(
+                Pose2::new(-1.0, -1.0, 0.0),
+                Matrix3::identity() * 1e-6,
+                lines,
+                vec![],
+                ChainConfig::default(),
+            )
+        };
+        let mut explorer = explorer(config);
+        explorer.sides.record(&face, Point2::new(-1.0, -1.0), Point2::new(-3.0, 0.0), Point2::new(0.0, 0.0));
+
+        let (tip, radius) = explorer.tip_goal(&snapshot(vec![face.clone()]), &end).expect("one side seen");
+        assert!((tip - Point2::new(0.0, config.tip_goal_distance)).norm() < 1e-9, "a thin tip: {tip}");
+        assert_eq!(radius, config.tip_goal_radius);
+
+        // The other face 0.15 m above runs on to x = 5: a 0.15 m wall going on beyond the end.
+        let thick = snapshot(vec![face.clone(), line(1, [-3.0, 0.15], [5.0, 0.15])]);
+        let (goal, radius) = explorer.tip_goal(&thick, &end).expect("one side seen");
+        let expected = Point2::new(config.goal_beyond_end, -config.face_goal_offset);
+        assert!((goal - expected).norm() < 1e-9, "beyond the end on the seen side: {goal}");
+        assert_eq!(radius, config.face_goal_radius);
+
+        // The other face ends where this one does: the two faces of a door jamb, no wall goes on.
+        let jamb = snapshot(vec![face, line(1, [-3.0, 0.15], [0.0, 0.15])]);
+        let (tip, _) = explorer.tip_goal(&jamb, &end).expect("one side seen");
+        assert!(tip.y > 0.0, "not a face whose wall goes on: {tip}");
+    }
+
     /// An explorer whose progress clock starts at the settle test's time (no `stuck` end).
     fn explorer_with_settle(config: ExplorerConfig) -> Explorer {
         let mut e = explorer(config);
@@ -1154,7 +1264,7 @@ mod tests {
         let mut points: Vec<Point2<f64>> =
             (0..20).map(|i| Point2::new(0.19, 0.31) + Vector2::new(0.18, 0.98) * (0.05 * f64::from(i))).collect();
         points.extend((0..10).map(|i| Point2::new(-0.17 - 0.05 * f64::from(i), -0.36)));
-        let scan = ScanView::new(&points, &ExplorerConfig::default(), explorer.body);
+        let scan = ScanView::new(&points, &ExplorerConfig::default(), Side::Left, explorer.body);
         assert!(scan.rear_clearance < scan.front_clearance, "the clearances alone would say forward: {scan:?}");
         assert_eq!(scan.contact_ahead, Some(true));
         explorer.step(0.0, false, &points, &map);
@@ -1163,8 +1273,11 @@ mod tests {
         assert!(bumped.v < 0.0, "away from the tip: {bumped:?}");
         // Pushed from behind (the nearest point is behind the axle): forward.
         let behind: Vec<Point2<f64>> = (-5..=5).map(|i| Point2::new(-0.18, 0.05 * f64::from(i))).collect();
-        assert_eq!(ScanView::new(&behind, &ExplorerConfig::default(), explorer.body).contact_ahead, Some(false));
-        assert_eq!(ScanView::new(&[], &ExplorerConfig::default(), explorer.body).contact_ahead, None);
+        assert_eq!(
+            ScanView::new(&behind, &ExplorerConfig::default(), Side::Left, explorer.body).contact_ahead,
+            Some(false)
+        );
+        assert_eq!(ScanView::new(&[], &ExplorerConfig::default(), Side::Left, explorer.body).contact_ahead, None);
     }
 
     #[test]
@@ -1244,8 +1357,8 @@ mod tests {
                 })
                 .collect()
         };
-        let wide = ScanView::new(&corridor(0.7, 2.0), &config, body);
-        let narrow = ScanView::new(&corridor(0.45, 0.45), &config, body);
+        let wide = ScanView::new(&corridor(0.7, 2.0), &config, config.side, body);
+        let narrow = ScanView::new(&corridor(0.45, 0.45), &config, config.side, body);
         assert!((narrow.width_across.unwrap() - 0.9).abs() < 1e-9);
         assert!(narrow.narrow_speed_fraction(&config, body) < 0.5);
         assert_eq!(wide.narrow_speed_fraction(&config, body), 1.0);

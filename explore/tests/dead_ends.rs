@@ -1,0 +1,38 @@
+//! Faces whose wall goes on where the robot has not been: two generated floors in which a 0.15 m
+//! wall's face ended open at the mouth of a dead-end corridor beside it. The goal beyond such an
+//! end lay on the wall's line and was reached on the wall's far side, and one pass round the
+//! contour with the wall on the left left it open by the way it came; both runs ended
+//! `no_reachable_open_ends` (recall 0.99). Now the goal lies on the seen side and an end left
+//! open gets a second pass with the wall on the other side. The default sensor (`lms200`), full
+//! EKF, seed 1.
+
+use smartrob_explore::{run_exploration, EndReason, RunConfig, RunResult};
+use smartrob_sim::generate::{generate_world, GenerateConfig, WorldKind};
+use smartrob_slam::filter::FilterKind;
+
+fn run(world_seed: u64) -> RunResult {
+    let (_, world) = generate_world(&GenerateConfig::new(WorldKind::Mixed, world_seed)).expect("the generator works");
+    let config = RunConfig::new(1, FilterKind::Full);
+    run_exploration(&world, &config, &mut |_, _| {}).expect("the run works")
+}
+
+fn check(world_seed: u64) {
+    let r = run(world_seed);
+    let map = &r.verdict.as_ref().expect("a simulated run has a verdict").map;
+    let what = format!(
+        "mixed {world_seed}: ended {}, recall {:.3}, set aside {:?}",
+        r.ended, map.recall, r.explorer.blacklisted
+    );
+    assert_eq!(r.ended, EndReason::AllChainsClosed, "{what}");
+    assert!(map.recall >= 0.95 && map.precision >= 0.97, "{what}");
+}
+
+#[test]
+fn a_face_open_beside_a_dead_end_corridor_is_closed_mixed_10() {
+    check(10);
+}
+
+#[test]
+fn a_face_open_beside_a_dead_end_corridor_is_closed_mixed_31() {
+    check(31);
+}
