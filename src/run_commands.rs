@@ -14,6 +14,7 @@ use smartrob_explore::pipeline::record::{ground_truth, verdict};
 use smartrob_explore::{run_exploration, EndReason, RunConfig, RunResult};
 use smartrob_sim::generate::{generate_world, GenerateConfig, WorldKind};
 use smartrob_sim::{Effect, Realism, SimConfig, Switch, World};
+use smartrob_slam::extraction::BeamSpot;
 use smartrob_slam::filter::{FilterKind, ParticleConfig, SlamConfig};
 use smartrob_slam::log::LogOptions;
 use smartrob_slam::{OdometryNoiseModel, Pose2};
@@ -87,6 +88,11 @@ pub struct OdometryArgs {
     /// Systematic error: the left wheel's radius is off by this fraction (e.g. 0.01).
     #[arg(long, default_value_t = SimConfig::default().odometry.left_scale_error, allow_hyphen_values = true)]
     wheel_scale_error: f64,
+    /// The extractor models the range noise's growth towards grazing incidence with the
+    /// simulated laser's beam spot (`ExtractionConfig::incidence_spot`); off by default (README,
+    /// "Realism presets", gives what it changes). A `--record`ed log does not carry it.
+    #[arg(long)]
+    incidence_model: bool,
 }
 
 impl OdometryArgs {
@@ -107,6 +113,11 @@ impl OdometryArgs {
         }
         config.sim.odometry.wheel_noise = self.wheel_noise;
         config.sim.odometry.left_scale_error = self.wheel_scale_error;
+        if self.incidence_model {
+            let footprint = config.sim.laser.footprint;
+            config.extraction.incidence_spot =
+                Some(BeamSpot { exit_diameter: footprint.exit_diameter, divergence: footprint.divergence });
+        }
     }
 }
 

@@ -332,3 +332,25 @@ fn compare_writes_both_runs_and_their_replay_and_takes_quiet() {
     assert!(html.contains("\"format\":\"smartrob-replay\""));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn explore_takes_the_incidence_model_and_it_changes_the_map() {
+    let dir = temp_dir("incidence");
+    let map = |flag: Option<&str>, name: &str| {
+        let mut cmd = smartrob();
+        cmd.arg("explore").arg(world_path("lab_simple")).args(["--max-time", "15", "--quiet", "--out"]);
+        cmd.arg(dir.join(name));
+        if let Some(flag) = flag {
+            cmd.arg(flag);
+        }
+        let out = cmd.output().unwrap();
+        // 1: the 15 s run ends before its chains close.
+        assert!(matches!(out.status.code(), Some(0 | 1)), "{}", stderr_of(&out));
+        std::fs::read_to_string(dir.join(name).join("map.json")).unwrap()
+    };
+    let plain = map(None, "plain");
+    let modelled = map(Some("--incidence-model"), "modelled");
+    assert_ne!(plain, modelled, "the extractor's incidence model weighs grazing readings less");
+    assert_eq!(plain, map(None, "again"), "without it the run is the default one");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -126,7 +126,34 @@ pub struct ExtractionConfig {
     /// Default 2: one or two phantom points at a depth step (the LMS200's spot is narrower than
     /// its 0.5°–2° beam step beyond a few decimetres).
     pub max_isolated_run: usize,
+    /// The beam's spot, where the range noise grows towards grazing incidence (`None`: every
+    /// reading has its scan's σ_ρ; default). With a spot of diameter `w` at range ρ, a reading
+    /// that meets its segment's line at angle θ from the normal gets σ_ρ² + (w·tan θ)²/12 (the
+    /// spread of ranges over a uniform spot), θ from the line first fitted; the segment is then
+    /// fitted again with those weights and its covariance propagated from them. Without it, the
+    /// (α, r) of walls seen at grazing incidence are overconfident wherever the sensor behaves
+    /// like that: with the simulated LMS200's `incidence` effect alone, 11–47 % of a lab_complex
+    /// run's steps lie inside the pose's NEES bounds, 94–98 % with the spot. Off in every run
+    /// kind for now: with the LMS200's spot in simulated runs the full EKF's share inside its
+    /// NEES bounds roughly doubled under `lms200` and big_hall's ATE passed 0.05 m in 4 of 20
+    /// seeds instead of 8, but fewer generated floors met their floors (held-out mixed
+    /// 201–400: 116 of 200 against 119; 10 runs `stuck` against 3), for reasons not yet found.
+    pub incidence_spot: Option<BeamSpot>,
 }
+
+/// A laser beam's spot: diameter `exit_diameter + divergence · ρ` at range ρ
+/// ([`ExtractionConfig::incidence_spot`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BeamSpot {
+    /// Spot diameter at the scanner, metres.
+    pub exit_diameter: f64,
+    /// Full divergence angle of the beam, radians.
+    pub divergence: f64,
+}
+
+/// Incidence beyond which [`ExtractionConfig::incidence_spot`] grows the variance no more
+/// (cos θ = 0.1, θ ≈ 84°: a reading there, if one returns, weighs as if seen at that angle).
+const MIN_INCIDENCE_COS: f64 = 0.1;
 
 impl Default for ExtractionConfig {
     fn default() -> Self {
@@ -143,8 +170,21 @@ impl Default for ExtractionConfig {
             corner_min_angle: 20f64.to_radians(),
             veil_angle: 10f64.to_radians(),
             max_isolated_run: 2,
+            incidence_spot: None,
         }
     }
+}
+
+/// `points` with the incidence spread of `spot` added to each radial variance, the incidence
+/// taken against `fit` ([`ExtractionConfig::incidence_spot`]), written to `out`.
+fn with_incidence_spread(points: &[ScanPoint], fit: &LineFit, spot: BeamSpot, out: &mut Vec<ScanPoint>) {
+    out.clear();
+    out.extend(points.iter().map(|p| {
+        let cos = (fit.nx * p.ux + fit.ny * p.uy).abs().max(MIN_INCIDENCE_COS);
+        let tan2 = (1.0 - cos * cos) / (cos * cos);
+        let w = spot.exit_diameter + spot.divergence * p.range;
+        ScanPoint { var_radial: p.var_radial + w * w * tan2 / 12.0, ..*p }
+    }));
 }
 
 /// Why [`Extractor`] dropped a reading before extraction (step 0 of the module docs).
@@ -229,6 +269,8 @@ pub struct Extractor {
     reject: Vec<bool>,
     /// Readings dropped in step 0 of the last call: robot-frame point and why.
     rejected: Vec<(Point2<f64>, Rejection)>,
+    /// Scratch: one segment's points with the incidence spread in their variance.
+    spread: Vec<ScanPoint>,
 }
 
 /// (scan, beam) of two points of different scans, consecutive in the merged order.
@@ -295,6 +337,7 @@ impl Extractor {
             pair_cache: Vec::new(),
             reject: Vec::new(),
             rejected: Vec::new(),
+            spread: Vec::new(),
         }
     }
 
@@ -809,9 +852,18 @@ impl Extractor {
             if (b.0 - a.0).powi(2) + (b.1 - a.1).powi(2) < self.config.min_length * self.config.min_length {
                 continue;
             }
+            let (fit, cov) = match self.config.incidence_spot {
+                Some(spot) => {
+                    let points = &self.points[piece.lo..piece.hi];
+                    with_incidence_spread(points, &fit, spot, &mut self.spread);
+                    let refit = fit_line(&self.spread, self.bearing_noise).unwrap_or(fit);
+                    (refit, line_covariance(&self.spread, &refit, self.bearing_noise))
+                }
+                None => (fit, line_covariance(&self.points[piece.lo..piece.hi], &fit, self.bearing_noise)),
+            };
+            let (a, b) = (fit.project(first.x, first.y), fit.project(last.x, last.y));
             let index = out.segments.len();
             self.kept.push((piece.lo, piece.hi, fit));
-            let cov = line_covariance(&self.points[piece.lo..piece.hi], &fit, self.bearing_noise);
             for label in &mut out.point_segment[piece.lo..piece.hi] {
                 *label = Some(index);
             }

@@ -14,7 +14,9 @@
 //! [`ExplorerConfig::min_clearance_margin`] only where they must (doors); wall following keeps to
 //! the middle and slows down where the free width across the robot is small. Something new in the
 //! way (a person walking by): the robot stops and waits up to [`ExplorerConfig::block_wait`]
-//! seconds, then goes around it (follows it as a wall). The end: when every chain is closed while
+//! seconds, then goes around it (follows it as a wall). An open end that one pass round its
+//! contour left open is followed once more with the wall on the other side before it is set
+//! aside. The end: when every chain is closed while
 //! the map holds a young line (seen fewer than [`ExplorerConfig::settle_observations`] times), the
 //! robot first stands still until none is left, at most [`ExplorerConfig::settle_time`]: a person
 //! seen by the last scans walks on and is seen through (the drop rule removes the line), a real
@@ -395,6 +397,13 @@ pub struct Explorer {
     /// Wall following is turning away from an obstacle ahead (until the front is clear by the
     /// stop distance and the turn hysteresis).
     turning_away: bool,
+    /// When the current turn away began; after a whole turn on the spot without the front
+    /// clearing, the front is judged within the body's width and the travel margin only
+    /// (`narrow_front`), until it is clear with the front margin again.
+    turning_since: Option<f64>,
+    narrow_front: bool,
+    /// The time of the current step.
+    now: f64,
     /// No new wait before this time (after a wait that did not clear, the robot goes around).
     no_wait_until: f64,
     /// Occupancy grid of the keyframes seen so far, at their estimated poses.
@@ -426,6 +435,9 @@ impl Explorer {
             points_for_control: Vec::new(),
             no_wait_until: f64::NEG_INFINITY,
             turning_away: false,
+            turning_since: None,
+            narrow_front: false,
+            now: 0.0,
             grid: OccupancyGrid::empty(config.grid_resolution),
             last_keyframe: None,
             last_pose: None,
@@ -494,6 +506,7 @@ impl Explorer {
             return Twist::default();
         }
         let c = self.config;
+        self.now = time;
         let pose = map.pose;
         let here = Point2::new(pose.x, pose.y);
         self.see_sides(pose, points_in_robot, map);
@@ -931,8 +944,22 @@ impl Explorer {
         let sign = self.side.sign();
         // Turn away from an obstacle ahead until it is clear by a margin (no dithering between
         // turning away and turning back towards a wall behind, as in a concave corner).
-        self.turning_away = scan.front_clearance < c.stop_distance
-            || (self.turning_away && scan.front_clearance < c.stop_distance + c.turn_hysteresis);
+        // Off-centre in a gap little wider than the body (a 0.9 m passage between a box and a
+        // wall), the side beside the body lies within the front margin at every heading: after
+        // a whole turn without the front clearing, only what is within the body's width and
+        // the travel margin counts as ahead (narrow_door seed 11 turned on the spot until
+        // `stuck`).
+        let whole_turn = std::f64::consts::TAU / (c.max_turn_rate * c.turn_in_place_fraction);
+        if self.turning_away && self.turning_since.is_some_and(|since| self.now - since > whole_turn) {
+            self.narrow_front = true;
+        }
+        if scan.front_clearance >= c.stop_distance + c.turn_hysteresis {
+            self.narrow_front = false;
+        }
+        let front = if self.narrow_front { scan.travel_front_clearance } else { scan.front_clearance };
+        self.turning_away =
+            front < c.stop_distance || (self.turning_away && front < c.stop_distance + c.turn_hysteresis);
+        self.turning_since = if self.turning_away { self.turning_since.or(Some(self.now)) } else { None };
         if self.turning_away {
             return Twist { v: 0.0, omega: -sign * c.max_turn_rate * c.turn_in_place_fraction };
         }
@@ -950,7 +977,7 @@ impl Explorer {
         let distance_error = (distance - target).clamp(-c.distance_error_limit, c.distance_error_limit);
         let omega = (c.heading_gain * heading_error + sign * c.distance_gain * distance_error)
             .clamp(-c.max_turn_rate, c.max_turn_rate);
-        let slow_front = ((scan.front_clearance - c.stop_distance) / c.slow_distance).clamp(0.0, 1.0);
+        let slow_front = ((front - c.stop_distance) / c.slow_distance).clamp(0.0, 1.0);
         let v = c.speed
             * heading_error.cos().max(0.0).powi(2)
             * slow_front.max(c.min_speed_fraction)
@@ -1189,6 +1216,35 @@ mod tests {
         let jamb = snapshot(vec![face, line(1, [-3.0, 0.15], [0.0, 0.15])]);
         let (tip, _) = explorer.tip_goal(&jamb, &end).expect("one side seen");
         assert!(tip.y > 0.0, "not a face whose wall goes on: {tip}");
+    }
+
+    /// In a gap 0.9 m wide, 0.37 m from one side and 0.53 m from the other, the near side lies
+    /// within the front margin beside the 0.60 m body at every heading: the follower turns on
+    /// the spot for a whole turn, then judges the front within the travel margin and drives on.
+    #[test]
+    fn off_centre_in_a_narrow_gap_a_whole_turn_on_the_spot_lets_it_drive_on() {
+        let config = ExplorerConfig::default();
+        let map = empty_map();
+        let mut explorer = explorer(config);
+        let gap: Vec<Point2<f64>> = (-20..=20)
+            .flat_map(|i| {
+                let x = f64::from(i) * 0.05;
+                [Point2::new(x, 0.37), Point2::new(x, -0.53)]
+            })
+            .collect();
+        let whole_turn = std::f64::consts::TAU / (config.max_turn_rate * config.turn_in_place_fraction);
+        let mut drove_at = None;
+        for k in 0..200 {
+            let t = f64::from(k) * 0.1;
+            let twist = explorer.step(t, false, &gap, &map);
+            if twist.v > 0.0 {
+                drove_at = Some(t);
+                break;
+            }
+            assert!(twist.omega != 0.0 || k == 0, "turning on the spot at {t}: {twist:?}");
+        }
+        let t = drove_at.expect("it drives on after a whole turn");
+        assert!(t > whole_turn && t < whole_turn + 1.0, "drove on at {t} s (a whole turn: {whole_turn:.1} s)");
     }
 
     /// An explorer whose progress clock starts at the settle test's time (no `stuck` end).
