@@ -11,10 +11,10 @@ use smartrob_explore::output::{parse_covariances, write_atomic, MapFile};
 use smartrob_explore::pipeline::batch::{jsonl, markdown_table, merge_rows, read_jsonl, run_batch, BatchRow, Shard};
 use smartrob_explore::pipeline::logrun::{run_log, LogRunConfig};
 use smartrob_explore::pipeline::record::{ground_truth, verdict};
+use smartrob_explore::pipeline::run::incidence_spot;
 use smartrob_explore::{run_exploration, EndReason, RunConfig, RunResult};
 use smartrob_sim::generate::{generate_world, GenerateConfig, WorldKind};
 use smartrob_sim::{Effect, Realism, SimConfig, Switch, World};
-use smartrob_slam::extraction::BeamSpot;
 use smartrob_slam::filter::{FilterKind, ParticleConfig, SlamConfig};
 use smartrob_slam::log::LogOptions;
 use smartrob_slam::{OdometryNoiseModel, Pose2};
@@ -114,9 +114,7 @@ impl OdometryArgs {
         config.sim.odometry.wheel_noise = self.wheel_noise;
         config.sim.odometry.left_scale_error = self.wheel_scale_error;
         if self.incidence_model {
-            let footprint = config.sim.laser.footprint;
-            config.extraction.incidence_spot =
-                Some(BeamSpot { exit_diameter: footprint.exit_diameter, divergence: footprint.divergence });
+            config.extraction.incidence_spot = Some(incidence_spot(&config.sim.laser));
         }
     }
 }

@@ -7,8 +7,9 @@
 //! footprint) and overconfident without.
 
 use nalgebra::{Matrix2, Vector2};
+use smartrob_explore::pipeline::run::incidence_spot;
 use smartrob_sim::{Effect, Realism, SimConfig, Simulator, Switch, World};
-use smartrob_slam::extraction::{BeamSpot, ExtractionConfig, Extractor};
+use smartrob_slam::extraction::{ExtractionConfig, Extractor};
 use smartrob_slam::{wrap_angle, Line, Pose2};
 
 const CORRIDOR: &str = r#"
@@ -61,8 +62,7 @@ fn mean_nees(extraction: ExtractionConfig, sim: &mut Simulator, pose: Pose2) -> 
 fn segment_covariance_is_consistent_where_noise_grows_towards_grazing_incidence() {
     let world = World::from_toml_str(CORRIDOR, "corridor").expect("valid world");
     let sim_config = SimConfig::preset(Realism::Ideal).with_effect(Effect::Incidence, Switch::On);
-    let footprint = sim_config.laser.footprint;
-    let spot = BeamSpot { exit_diameter: footprint.exit_diameter, divergence: footprint.divergence };
+    let spot = incidence_spot(&sim_config.laser);
     let pose = Pose2::new(1.0, 0.9, 0.0);
 
     let mut sim = Simulator::new(&world, sim_config, 7);

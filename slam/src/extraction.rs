@@ -852,16 +852,15 @@ impl Extractor {
             if (b.0 - a.0).powi(2) + (b.1 - a.1).powi(2) < self.config.min_length * self.config.min_length {
                 continue;
             }
-            let (fit, cov) = match self.config.incidence_spot {
+            let (fit, cov, a, b) = match self.config.incidence_spot {
                 Some(spot) => {
-                    let points = &self.points[piece.lo..piece.hi];
-                    with_incidence_spread(points, &fit, spot, &mut self.spread);
+                    with_incidence_spread(&self.points[piece.lo..piece.hi], &fit, spot, &mut self.spread);
                     let refit = fit_line(&self.spread, self.bearing_noise).unwrap_or(fit);
-                    (refit, line_covariance(&self.spread, &refit, self.bearing_noise))
+                    let cov = line_covariance(&self.spread, &refit, self.bearing_noise);
+                    (refit, cov, refit.project(first.x, first.y), refit.project(last.x, last.y))
                 }
-                None => (fit, line_covariance(&self.points[piece.lo..piece.hi], &fit, self.bearing_noise)),
+                None => (fit, line_covariance(&self.points[piece.lo..piece.hi], &fit, self.bearing_noise), a, b),
             };
-            let (a, b) = (fit.project(first.x, first.y), fit.project(last.x, last.y));
             let index = out.segments.len();
             self.kept.push((piece.lo, piece.hi, fit));
             for label in &mut out.point_segment[piece.lo..piece.hi] {

@@ -11,8 +11,8 @@ use crate::pipeline::process::{Conditioning, FrameTruth, Pipeline, PipelineConfi
 use crate::pipeline::record::{ground_truth, map_segments, verdict, Ended, RunRecord, Source};
 use crate::policy::explorer::{EndReason, Explorer, ExplorerConfig};
 use crate::policy::snapshot::MapSnapshot;
-use smartrob_sim::{Realism, SimConfig, Simulator, WheelCommand, World};
-use smartrob_slam::extraction::ExtractionConfig;
+use smartrob_sim::{LaserConfig, Realism, SimConfig, Simulator, WheelCommand, World};
+use smartrob_slam::extraction::{BeamSpot, ExtractionConfig};
 use smartrob_slam::filter::{FilterKind, SlamConfig};
 use smartrob_slam::log::LogWriter;
 use smartrob_slam::{OdometryNoiseModel, Pose2};
@@ -176,6 +176,13 @@ impl SensorCompensation {
             keep_scan_points,
         }
     }
+}
+
+/// The simulated laser's documented beam spot, for the extractor's incidence model
+/// ([`ExtractionConfig::incidence_spot`], `--incidence-model`).
+#[must_use]
+pub fn incidence_spot(laser: &LaserConfig) -> BeamSpot {
+    BeamSpot { exit_diameter: laser.footprint.exit_diameter, divergence: laser.footprint.divergence }
 }
 
 /// `PARAM` of a recorded log: [`SensorCompensation::scan_delay`].

@@ -48,6 +48,13 @@ impl Side {
             Side::Right => -1.0,
         }
     }
+
+    fn opposite(self) -> Side {
+        match self {
+            Side::Left => Side::Right,
+            Side::Right => Side::Left,
+        }
+    }
 }
 
 /// How a run ended (the `ended` field of `summary.json`).
@@ -402,8 +409,6 @@ pub struct Explorer {
     /// (`narrow_front`), until it is clear with the front margin again.
     turning_since: Option<f64>,
     narrow_front: bool,
-    /// The time of the current step.
-    now: f64,
     /// No new wait before this time (after a wait that did not clear, the robot goes around).
     no_wait_until: f64,
     /// Occupancy grid of the keyframes seen so far, at their estimated poses.
@@ -437,7 +442,6 @@ impl Explorer {
             turning_away: false,
             turning_since: None,
             narrow_front: false,
-            now: 0.0,
             grid: OccupancyGrid::empty(config.grid_resolution),
             last_keyframe: None,
             last_pose: None,
@@ -506,7 +510,6 @@ impl Explorer {
             return Twist::default();
         }
         let c = self.config;
-        self.now = time;
         let pose = map.pose;
         let here = Point2::new(pose.x, pose.y);
         self.see_sides(pose, points_in_robot, map);
@@ -604,12 +607,12 @@ impl Explorer {
                     follow @ Mode::Follow { .. } => follow,
                     _ => Mode::Follow { joined: here, travelled: 0.0, trail: vec![(here, 0.0)], target },
                 };
-                self.follow(scan)
+                self.follow(time, scan)
             }
             Mode::FindWall => {
                 if scan.front_clearance < c.follow_distance {
                     self.mode = Mode::Follow { joined: here, travelled: 0.0, trail: vec![(here, 0.0)], target: None };
-                    return self.follow(scan);
+                    return self.follow(time, scan);
                 }
                 let v = c.speed
                     * ((scan.front_clearance - c.stop_distance) / c.approach_distance).clamp(c.approach_min_speed, 1.0);
@@ -650,10 +653,7 @@ impl Explorer {
                     if let Some(end) = again {
                         self.retried.push(end.point);
                         if self.travel_to(time, here, map, &end) {
-                            self.side = match c.side {
-                                Side::Left => Side::Right,
-                                Side::Right => Side::Left,
-                            };
+                            self.side = c.side.opposite();
                             return Twist::default();
                         }
                     }
@@ -668,7 +668,7 @@ impl Explorer {
                     self.mode = Mode::Wait { until: time + c.block_wait, resume };
                     return Twist::default();
                 }
-                self.follow(scan)
+                self.follow(time, scan)
             }
             Mode::Travel { path, next, target, started } => {
                 let target = *target;
@@ -688,7 +688,7 @@ impl Explorer {
                 let goal = path[*next];
                 if *next + 1 == path.len() && (goal - here).norm() < c.goal_reach {
                     self.mode = join(here);
-                    return self.follow(scan);
+                    return self.follow(time, scan);
                 }
                 if scan.travel_front_clearance < c.stop_distance + c.travel_block_margin {
                     if blocked_by_new {
@@ -708,7 +708,7 @@ impl Explorer {
                     }
                     // A known obstacle in the way: follow it from here.
                     self.mode = join(here);
-                    return self.follow(scan);
+                    return self.follow(time, scan);
                 }
                 let to_goal = goal - here;
                 let heading_error = wrap_angle(to_goal.y.atan2(to_goal.x) - pose.phi);
@@ -925,11 +925,11 @@ impl Explorer {
             let parallel = other.line.direction().dot(&direction).abs() >= chain.max_parallel_angle.cos();
             // Across the wall, on the unseen side.
             let across = (other.segment.closest_point(end.point) - end.point).dot(&unseen);
+            // ... and running on past the end: beside the point beyond it.
             parallel
                 && across > chain.min_wall_thickness
                 && across < chain.max_wall_thickness
-                && other.line.signed_distance(beyond).abs() < chain.max_wall_thickness
-                && other.segment.closest_point(beyond).coords.metric_distance(&beyond.coords) < chain.max_wall_thickness
+                && (other.segment.closest_point(beyond) - beyond).norm() < chain.max_wall_thickness
         });
         if other_face {
             return Some((beyond - unseen * c.face_goal_offset, c.face_goal_radius));
@@ -939,7 +939,7 @@ impl Explorer {
 
     /// The wall-following controller on the nearest point on the followed side. In a narrow
     /// place it keeps to the middle and slows down.
-    fn follow(&mut self, scan: &ScanView) -> Twist {
+    fn follow(&mut self, time: f64, scan: &ScanView) -> Twist {
         let c = &self.config;
         let sign = self.side.sign();
         // Turn away from an obstacle ahead until it is clear by a margin (no dithering between
@@ -950,7 +950,7 @@ impl Explorer {
         // the travel margin counts as ahead (narrow_door seed 11 turned on the spot until
         // `stuck`).
         let whole_turn = std::f64::consts::TAU / (c.max_turn_rate * c.turn_in_place_fraction);
-        if self.turning_away && self.turning_since.is_some_and(|since| self.now - since > whole_turn) {
+        if self.turning_away && self.turning_since.is_some_and(|since| time - since > whole_turn) {
             self.narrow_front = true;
         }
         if scan.front_clearance >= c.stop_distance + c.turn_hysteresis {
@@ -959,7 +959,7 @@ impl Explorer {
         let front = if self.narrow_front { scan.travel_front_clearance } else { scan.front_clearance };
         self.turning_away =
             front < c.stop_distance || (self.turning_away && front < c.stop_distance + c.turn_hysteresis);
-        self.turning_since = if self.turning_away { self.turning_since.or(Some(self.now)) } else { None };
+        self.turning_since = if self.turning_away { self.turning_since.or(Some(time)) } else { None };
         if self.turning_away {
             return Twist { v: 0.0, omega: -sign * c.max_turn_rate * c.turn_in_place_fraction };
         }
@@ -1419,7 +1419,7 @@ mod tests {
         assert!(narrow.narrow_speed_fraction(&config, body) < 0.5);
         assert_eq!(wide.narrow_speed_fraction(&config, body), 1.0);
         let mut explorer = explorer(config);
-        let (w, n) = (explorer.follow(&wide), explorer.follow(&narrow));
+        let (w, n) = (explorer.follow(0.0, &wide), explorer.follow(0.0, &narrow));
         assert!(w.omega.abs() < 1e-9, "at the follow distance in the open: straight on {w:?}");
         assert!(n.omega.abs() < 1e-9, "in the middle of a 0.9 m door: straight on, not towards a side {n:?}");
         assert!(n.v < 0.5 * w.v, "slower in the door: {n:?} vs {w:?}");
