@@ -15,6 +15,7 @@ use smartrob_explore::pipeline::run::incidence_spot;
 use smartrob_explore::{run_exploration, EndReason, RunConfig, RunResult};
 use smartrob_sim::generate::{generate_world, GenerateConfig, WorldKind};
 use smartrob_sim::{Effect, Realism, SimConfig, Switch, World};
+use smartrob_slam::extraction::ExtractionConfig;
 use smartrob_slam::filter::{FilterKind, ParticleConfig, SlamConfig};
 use smartrob_slam::log::LogOptions;
 use smartrob_slam::{OdometryNoiseModel, Pose2};
@@ -247,6 +248,10 @@ pub struct SlamArgs {
     /// Also write the per-step record steps.jsonl.gz into the output folder.
     #[arg(long)]
     steps: bool,
+    /// Trim a segment's corner samples even below the extractor's point minimum, as simulated
+    /// runs do (`ExtractionConfig::trim_below_min_points`; off for logs: README, "Real laser logs").
+    #[arg(long)]
+    trim_below_min_points: bool,
     #[command(flatten)]
     particles: ParticleArgs,
     /// Seed of the particle filter's sampling and resampling (the EKFs draw nothing).
@@ -545,6 +550,7 @@ pub fn slam(args: &SlamArgs) -> Result<ExitCode> {
             args.particles.apply(&mut slam, Some(args.seed));
             slam
         },
+        extraction: ExtractionConfig { trim_below_min_points: args.trim_below_min_points, ..defaults.extraction },
         max_scans: args.max_scans,
         steps: args.steps.then(|| out.join(STEPS_FILE)),
         ..defaults

@@ -354,3 +354,28 @@ fn explore_takes_the_incidence_model_and_it_changes_the_map() {
     assert_eq!(plain, map(None, "again"), "without it the run is the default one");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn slam_takes_the_trim_below_the_point_minimum_and_it_changes_the_map() {
+    let log = repo().join("../shared/data/intel/intel.clf.gz");
+    if !log.is_file() {
+        eprintln!("skipped: {} is absent", log.display());
+        return;
+    }
+    let dir = temp_dir("trim");
+    let map = |flag: Option<&str>, name: &str| {
+        let mut cmd = smartrob();
+        cmd.arg("slam").arg(&log).args(["--max-scans", "2000", "--quiet", "--out"]).arg(dir.join(name));
+        if let Some(flag) = flag {
+            cmd.arg(flag);
+        }
+        let out = cmd.output().unwrap();
+        assert!(out.status.success(), "{}", stderr_of(&out));
+        std::fs::read_to_string(dir.join(name).join("map.json")).unwrap()
+    };
+    let plain = map(None, "plain");
+    let trimmed = map(Some("--trim-below-min-points"), "trimmed");
+    assert_ne!(plain, trimmed, "short pieces lose their corner samples and some of them their segment");
+    assert_eq!(plain, map(None, "again"), "without it the run is the default one");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

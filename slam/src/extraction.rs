@@ -39,8 +39,10 @@
 //! 4. **Fit** each piece by weighted least squares in polar form (Arras & Siegwart 1997, with the
 //!    weights of Pfister et al. 2003) and **merge** adjacent pieces of a cluster whose lines pass
 //!    the χ² collinearity test (2 dof). Up to two end points more than `trim_sigma`·σ off
-//!    the line of the other points are trimmed (and may join the neighbouring segment): a corner
-//!    sample of the next wall would otherwise bias a line known to millimetres.
+//!    the line of the other points are trimmed (and may join the neighbouring segment), by
+//!    default even where fewer than `min_points` are left and the piece is dropped
+//!    (`trim_below_min_points`): a corner sample of the next wall would otherwise bias a line
+//!    known to millimetres, or tilt a short face's by degrees.
 //! 5. Keep segments with at least `min_points` points and `min_length` metres between their
 //!    endpoints (first and last point projected on the line), each with its (α, r) covariance
 //!    propagated from every point's own radial/bearing covariance; record **corners** between
@@ -139,6 +141,15 @@ pub struct ExtractionConfig {
     /// seeds instead of 8, but fewer generated floors met their floors (held-out mixed
     /// 201–400: 116 of 200 against 119; 10 runs `stuck` against 3), for reasons not yet found.
     pub incidence_spot: Option<BeamSpot>,
+    /// End points that `trim_sigma` rejects are trimmed even where fewer than `min_points` are
+    /// left, and the piece is then dropped (`false`: a piece is trimmed down to `min_points`
+    /// and no further). A short face seen with a handful of beams (a 0.35 m box face at 1.5 m, a
+    /// 0.4 m polygon edge at 3 m) otherwise keeps the corner sample of the next face, tilted by
+    /// degrees at every view from about there, and the filter grows sure of the wrong direction.
+    /// Default true: on generated worlds (mixed 1–40 × run seeds 1–3) the runs with a ghost went
+    /// from 36 to 19 of 120. The real-log runs set it false (`LogRunConfig`): there it took the
+    /// Intel log's relation error from 0.084 m to 0.433 m (ACES 0.226 → 0.145 m).
+    pub trim_below_min_points: bool,
 }
 
 /// A laser beam's spot: diameter `exit_diameter + divergence · ρ` at range ρ
@@ -171,6 +182,7 @@ impl Default for ExtractionConfig {
             veil_angle: 10f64.to_radians(),
             max_isolated_run: 2,
             incidence_spot: None,
+            trim_below_min_points: true,
         }
     }
 }
@@ -791,7 +803,8 @@ impl Extractor {
     /// otherwise bias a line known to a few millimetres.
     fn trim_ends(&mut self, first: usize, lo: usize, hi: usize) {
         let gate2 = self.config.trim_sigma * self.config.trim_sigma;
-        let min_line = self.config.min_points.max(3);
+        // Below `min_points` the piece is dropped in step 5 (`trim_below_min_points`).
+        let min_line = if self.config.trim_below_min_points { 3 } else { self.config.min_points.max(3) };
         for j in first..self.pieces.len() {
             let piece = self.pieces[j];
             let (mut start, mut end) = (piece.lo, piece.hi);

@@ -1074,3 +1074,45 @@ fn isolated_returns_are_dropped_and_walls_kept() {
     let _ = extractor.extract(&set);
     assert_eq!(extractor.rejected().len(), 1, "a run of two is kept with max_isolated_run = 1");
 }
+
+/// A short face seen with a handful of beams, and one more reading 6 cm behind its line just
+/// past its end (a corner sample of the next face, or a mixed pixel there): the sample must be
+/// trimmed even where that leaves fewer than `min_points`, and the face then gives no segment
+/// from this view. Kept, it tilts the line by degrees at every view from about there, and a
+/// filter that sees the face only so becomes sure of the wrong direction (small boxes and blunt
+/// polygon vertices of generated worlds were mapped 5–7° off, as ghosts, that way).
+#[test]
+fn a_short_face_is_not_tilted_by_a_corner_sample_past_its_end() {
+    let face_x = 3.0;
+    let step = 2f64.to_radians();
+    for on_face in [4usize, 5, 6, 8] {
+        let mut ranges = vec![None; 91];
+        for k in 0..on_face {
+            ranges[45 + k] = Some(face_x / (k as f64 * step).cos());
+        }
+        let past = on_face as f64 * step;
+        ranges[45 + on_face] = Some((face_x + 0.06) / past.cos());
+        let mut set = scan_of(ranges);
+        set.scans[0].angle_increment = step;
+        let ex = extract(&set, &ExtractionConfig::default());
+        check_invariants(&ex);
+        let truth = Line { alpha: 0.0, r: face_x };
+        for seg in &ex.segments {
+            let error = wrap_angle(seg.line.alpha - truth.alpha).to_degrees();
+            assert!(error.abs() < 0.5, "{on_face} readings on the face: its line is {error:.2}° off");
+            assert_eq!(seg.num_points, on_face, "the corner sample is part of the segment");
+        }
+        // Fewer readings than `min_points` on the face once the sample is trimmed: no segment.
+        assert_eq!(ex.segments.len(), usize::from(on_face >= 5), "{on_face} readings: {:?}", ex.segments);
+        // Trimmed only down to `min_points` (the real-log setting), four readings and the sample
+        // make a segment, tilted.
+        let kept = extract(&set, &ExtractionConfig { trim_below_min_points: false, ..ExtractionConfig::default() });
+        if on_face == 4 {
+            assert_eq!(kept.segments.len(), 1);
+            let error = wrap_angle(kept.segments[0].line.alpha - truth.alpha).to_degrees();
+            assert!(error.abs() > 3.0, "the sample tilts the line: {error:.2}°");
+        } else {
+            assert_eq!(kept.segments, ex.segments, "{on_face} readings: trimmed either way");
+        }
+    }
+}

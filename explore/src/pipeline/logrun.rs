@@ -103,10 +103,20 @@ impl Default for LogRunConfig {
     /// with σ = 0.2 m, 0.2 m, 20°, JCBB, and the joint-test-only merge of new lines off. The
     /// objective is rough (neighbouring grid values differ by a factor of two): read these as
     /// the best point found, not a smooth optimum.
+    ///
+    /// Not searched, off: the extractor's trim of corner samples below the point minimum
+    /// (`ExtractionConfig::trim_below_min_points`, on in simulated runs, `slam
+    /// --trim-below-min-points`): Intel 0.084 → 0.433 m, ACES 0.226 → 0.145 m, fr079 0.964 →
+    /// 1.029 m with it (objective ratio 2.9 on the tuning logs).
     fn default() -> Self {
         LogRunConfig {
             log: LogOptions { odometry_noise: REAL_LOG_ODOMETRY_NOISE, ..LogOptions::default() },
-            extraction: ExtractionConfig { min_length: 0.5, min_points: 5, ..ExtractionConfig::default() },
+            extraction: ExtractionConfig {
+                min_length: 0.5,
+                min_points: 5,
+                trim_below_min_points: false,
+                ..ExtractionConfig::default()
+            },
             slam: SlamConfig {
                 new_lines: NewLineConfig { min_length: 1.0 },
                 // No cap on unseen support gaps: what the search saw (the cap came after it, for
