@@ -333,20 +333,26 @@ fn compare_writes_both_runs_and_their_replay_and_takes_quiet() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// The `map.json` that `cmd` writes with `--out out` and `flag` (where given) appended; its exit
+/// code must be one of `ok`.
+fn map_json(mut cmd: Command, out: &Path, flag: Option<&str>, ok: &[i32]) -> String {
+    cmd.arg("--out").arg(out);
+    if let Some(flag) = flag {
+        cmd.arg(flag);
+    }
+    let run = cmd.output().unwrap();
+    assert!(run.status.code().is_some_and(|code| ok.contains(&code)), "{}", stderr_of(&run));
+    std::fs::read_to_string(out.join("map.json")).unwrap()
+}
+
 #[test]
 fn explore_takes_the_incidence_model_and_it_changes_the_map() {
     let dir = temp_dir("incidence");
     let map = |flag: Option<&str>, name: &str| {
         let mut cmd = smartrob();
-        cmd.arg("explore").arg(world_path("lab_simple")).args(["--max-time", "15", "--quiet", "--out"]);
-        cmd.arg(dir.join(name));
-        if let Some(flag) = flag {
-            cmd.arg(flag);
-        }
-        let out = cmd.output().unwrap();
+        cmd.arg("explore").arg(world_path("lab_simple")).args(["--max-time", "15", "--quiet"]);
         // 1: the 15 s run ends before its chains close.
-        assert!(matches!(out.status.code(), Some(0 | 1)), "{}", stderr_of(&out));
-        std::fs::read_to_string(dir.join(name).join("map.json")).unwrap()
+        map_json(cmd, &dir.join(name), flag, &[0, 1])
     };
     let plain = map(None, "plain");
     let modelled = map(Some("--incidence-model"), "modelled");
@@ -365,13 +371,8 @@ fn slam_takes_the_trim_below_the_point_minimum_and_it_changes_the_map() {
     let dir = temp_dir("trim");
     let map = |flag: Option<&str>, name: &str| {
         let mut cmd = smartrob();
-        cmd.arg("slam").arg(&log).args(["--max-scans", "2000", "--quiet", "--out"]).arg(dir.join(name));
-        if let Some(flag) = flag {
-            cmd.arg(flag);
-        }
-        let out = cmd.output().unwrap();
-        assert!(out.status.success(), "{}", stderr_of(&out));
-        std::fs::read_to_string(dir.join(name).join("map.json")).unwrap()
+        cmd.arg("slam").arg(&log).args(["--max-scans", "2000", "--quiet"]);
+        map_json(cmd, &dir.join(name), flag, &[0])
     };
     let plain = map(None, "plain");
     let trimmed = map(Some("--trim-below-min-points"), "trimmed");

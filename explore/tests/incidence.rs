@@ -11,6 +11,7 @@ use smartrob_explore::pipeline::run::incidence_spot;
 use smartrob_sim::{Effect, Realism, SimConfig, Simulator, Switch, World};
 use smartrob_slam::extraction::{ExtractionConfig, Extractor};
 use smartrob_slam::{wrap_angle, Line, Pose2};
+use std::f64::consts::PI;
 
 const CORRIDOR: &str = r#"
 [robot]
@@ -34,21 +35,15 @@ fn mean_nees(extraction: ExtractionConfig, sim: &mut Simulator, pose: Pose2) -> 
         let scans = sim.scan_from(pose);
         let ex = extractor.extract(&scans);
         for segment in &ex.segments {
-            // The wall it lies on: same direction, within 0.1 m.
-            let Some(truth) = walls.iter().find(|w| {
-                let same = wrap_angle(w.alpha - segment.line.alpha).abs() < 0.05 && (w.r - segment.line.r).abs() < 0.1;
-                let flipped = wrap_angle(w.alpha + std::f64::consts::PI - segment.line.alpha).abs() < 0.05
-                    && (w.r + segment.line.r).abs() < 0.1;
-                same || flipped
-            }) else {
+            // The error against the wall it lies on (same direction, within 0.1 m), in the
+            // flipped form where the normals point opposite ways.
+            let mut errors = walls.iter().flat_map(|w| {
+                let flipped = Vector2::new(wrap_angle(segment.line.alpha - w.alpha - PI), segment.line.r + w.r);
+                [segment.line.difference(*w), flipped]
+            });
+            let Some(e) = errors.find(|e| e.x.abs() < 0.05 && e.y.abs() < 0.1) else {
                 continue;
             };
-            let (da, dr) = if (truth.r - segment.line.r).abs() < 0.1 {
-                (wrap_angle(segment.line.alpha - truth.alpha), segment.line.r - truth.r)
-            } else {
-                (wrap_angle(segment.line.alpha - truth.alpha - std::f64::consts::PI), segment.line.r + truth.r)
-            };
-            let e = Vector2::new(da, dr);
             let c: Matrix2<f64> = segment.covariance;
             let Some(inverse) = c.try_inverse() else { continue };
             sum += (e.transpose() * inverse * e)[(0, 0)];
