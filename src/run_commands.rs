@@ -12,7 +12,7 @@ use smartrob_explore::pipeline::batch::{jsonl, markdown_table, merge_rows, read_
 use smartrob_explore::pipeline::logrun::{run_log, LogRunConfig};
 use smartrob_explore::pipeline::record::{ground_truth, verdict};
 use smartrob_explore::pipeline::run::incidence_spot;
-use smartrob_explore::{run_exploration, EndReason, RunConfig, RunResult};
+use smartrob_explore::{run_exploration, EndReason, RunConfig, RunResult, TimeLimit};
 use smartrob_sim::generate::{generate_world, GenerateConfig, WorldKind};
 use smartrob_sim::{Effect, Realism, SimConfig, Switch, World};
 use smartrob_slam::extraction::ExtractionConfig;
@@ -146,9 +146,10 @@ pub struct ExploreArgs {
     /// Output folder [default: runs/<world>-<filter>-<seed>].
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Simulated seconds after which the run ends with `timeout`.
-    #[arg(long, default_value_t = 1200.0)]
-    max_time: f64,
+    /// Simulated seconds after which the run ends with `timeout`, or `auto`: 8 s per metre of the
+    /// world's surfaces, from 1200 to 3600 s.
+    #[arg(long, default_value = "auto", allow_negative_numbers = true)]
+    max_time: TimeLimit,
     /// Also record the sensor stream as a CARMEN log.
     #[arg(long)]
     record: Option<PathBuf>,
@@ -190,9 +191,10 @@ pub struct BatchArgs {
     /// Run only the K-th of N disjoint slices of the worlds × seeds × filters (e.g. 2/8).
     #[arg(long, default_value = "1/1")]
     shard: Shard,
-    /// Simulated seconds per run.
-    #[arg(long, default_value_t = 1200.0)]
-    max_time: f64,
+    /// Simulated seconds per run, or `auto`: 8 s per metre of each world's surfaces, from 1200
+    /// to 3600 s.
+    #[arg(long, default_value = "auto", allow_negative_numbers = true)]
+    max_time: TimeLimit,
     /// Also write the table to this file, and one JSON line per run beside it (T.md → T.jsonl).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -294,7 +296,7 @@ fn file_names(files: &[PathBuf]) -> String {
 /// before the clock (e.g. "full EKF ").
 pub(crate) fn explore_with_progress(world: &World, config: &RunConfig, quiet: bool, label: &str) -> Result<RunResult> {
     let template = format!("{{spinner}} {label}{{elapsed_precise}} [{{bar:40}}] {{pos}}/{{len}} s simulated  {{msg}}");
-    let bar = progress_bar(quiet, config.max_time.ceil() as u64, &template);
+    let bar = progress_bar(quiet, config.max_time.seconds(world).ceil() as u64, &template);
     let mut last = u64::MAX;
     let run = run_exploration(world, config, &mut |t, mode| {
         let s = t as u64;
@@ -327,9 +329,6 @@ fn parse_seeds(text: &str) -> Result<Vec<u64>> {
 /// `smartrob explore`: one exploration run and its files.
 pub fn explore(args: &ExploreArgs) -> Result<ExitCode> {
     let world = World::from_file(&args.world)?;
-    if !(args.max_time.is_finite() && args.max_time > 0.0) {
-        bail!("--max-time must be a positive number of seconds, got {}", args.max_time);
-    }
     args.odometry.check()?;
     let filter = FilterKind::from(args.filter);
     let out = args

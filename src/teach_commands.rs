@@ -10,7 +10,7 @@ use smartrob_explore::output::figures::{write_figures, FigureOptions, Raster};
 use smartrob_explore::output::replay::{replay_html, ReplayOptions};
 use smartrob_explore::output::steps::STEPS_FILE;
 use smartrob_explore::output::write_atomic;
-use smartrob_explore::RunConfig;
+use smartrob_explore::{RunConfig, TimeLimit};
 use smartrob_sim::World;
 use smartrob_slam::filter::FilterKind;
 use std::path::{Path, PathBuf};
@@ -61,9 +61,9 @@ pub struct CompareArgs {
     /// Output folder: one run folder per filter and replay.html [default: runs/compare-<world>-<seed>].
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Simulated seconds after which each run ends with `timeout`.
-    #[arg(long, default_value_t = 1200.0)]
-    max_time: f64,
+    /// Simulated seconds after which each run ends with `timeout`, or `auto` (as for `explore`).
+    #[arg(long, default_value = "auto", allow_negative_numbers = true)]
+    max_time: TimeLimit,
     /// Also write each run's figures (SVG and PNG) into RUN/figures.
     #[arg(long)]
     figures: bool,
@@ -83,9 +83,9 @@ pub struct GalleryArgs {
     /// Seed of the runs.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Simulated seconds per run.
-    #[arg(long, default_value_t = 1200.0)]
-    max_time: f64,
+    /// Simulated seconds per run, or `auto` (as for `explore`).
+    #[arg(long, default_value = "auto", allow_negative_numbers = true)]
+    max_time: TimeLimit,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -151,11 +151,8 @@ fn write_replay(runs: &[RunSteps], out: &Path, max_points: usize) -> Result<()> 
 
 /// Runs every filter on one world and seed with the per-step record, each with a progress bar
 /// unless `quiet`; returns the run folders.
-fn run_filters(world_file: &Path, seed: u64, max_time: f64, out: &Path, quiet: bool) -> Result<Vec<PathBuf>> {
+fn run_filters(world_file: &Path, seed: u64, max_time: TimeLimit, out: &Path, quiet: bool) -> Result<Vec<PathBuf>> {
     let world = World::from_file(world_file)?;
-    if !(max_time.is_finite() && max_time > 0.0) {
-        bail!("--max-time must be a positive number of seconds, got {max_time}");
-    }
     let mut dirs = Vec::new();
     for filter in FILTERS {
         let dir = out.join(format!("{}-{filter}-{seed}", world.name));

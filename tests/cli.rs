@@ -72,6 +72,23 @@ fn unknown_flag_and_missing_file_exit_2() {
 }
 
 #[test]
+fn max_time_takes_auto_or_a_positive_number_and_names_itself_otherwise() {
+    for bad in ["-5", "0", "nan", "inf", "soon"] {
+        for command in ["explore", "compare"] {
+            let out = smartrob()
+                .arg(command)
+                .arg(world_path("lab_simple"))
+                .args(["--max-time", bad, "--quiet"])
+                .output()
+                .unwrap();
+            assert_eq!(out.status.code(), Some(2), "{command} --max-time {bad}");
+            let err = stderr_of(&out);
+            assert!(err.contains("--max-time") && err.contains("auto"), "{command} --max-time {bad}: {err}");
+        }
+    }
+}
+
+#[test]
 fn scan_writes_a_figure() {
     let dir = temp_dir("scan");
     let svg = dir.join("scan.svg");

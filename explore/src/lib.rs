@@ -20,6 +20,6 @@ pub mod pipeline;
 pub mod policy;
 
 pub use pipeline::record::{Ended, RunRecord, Source, Verdict};
-pub use pipeline::run::{run_exploration, RunConfig, RunResult, SensorCompensation};
+pub use pipeline::run::{run_exploration, RunConfig, RunResult, SensorCompensation, TimeLimit};
 pub use policy::explorer::{EndReason, Explorer, ExplorerConfig, Side, Twist};
 pub use policy::snapshot::MapSnapshot;

@@ -1,14 +1,14 @@
 //! The explorer on small worlds: a single box room, two rooms joined by a door, and an island
 //! that the robot can only map by leaving the wall it follows.
 
-use smartrob_explore::{run_exploration, EndReason, RunConfig, RunResult};
+use smartrob_explore::{run_exploration, EndReason, RunConfig, RunResult, TimeLimit};
 use smartrob_sim::World;
 use smartrob_slam::filter::FilterKind;
 
 fn run(toml: &str, name: &str) -> RunResult {
     let world = World::from_toml_str(toml, name).expect("test world is valid");
     let mut config = RunConfig::new(11, FilterKind::Full);
-    config.max_time = 900.0;
+    config.max_time = TimeLimit::Seconds(900.0);
     run_exploration(&world, &config, &mut |_, _| {}).unwrap()
 }
 

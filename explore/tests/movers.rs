@@ -11,7 +11,7 @@
 //! lines seen once in the last seconds (a person walking towards the standing robot is never seen
 //! through), shorter than 0.30 m and outside every chain, may remain.
 
-use smartrob_explore::{run_exploration, EndReason, ExplorerConfig, RunConfig};
+use smartrob_explore::{run_exploration, EndReason, ExplorerConfig, RunConfig, TimeLimit};
 use smartrob_sim::{Realism, SimConfig, World};
 use smartrob_slam::filter::FilterKind;
 
@@ -27,7 +27,7 @@ fn the_robot_never_drives_into_a_person_crossing_its_path() {
         let mut config = RunConfig::new(seed, FilterKind::Full);
         // The policy under test, not the sensor model.
         config.sim = SimConfig::preset(Realism::Ideal);
-        config.max_time = 400.0;
+        config.max_time = TimeLimit::Seconds(400.0);
         let r = run_exploration(&world, &config, &mut |_, _| {}).unwrap();
         assert_eq!(r.ended, EndReason::AllChainsClosed, "seed {seed}: {:?}", r.explorer);
         let truth: Vec<_> =

@@ -1,7 +1,7 @@
 //! Narrow passages: the 0.60 m wide robot passes doors of 0.90, 1.0 and 1.2 m, in a 0.15 m thick
 //! wall and in a zero-thickness one, at several seeds (full EKF), and maps the room behind.
 
-use smartrob_explore::{run_exploration, EndReason, RunConfig, RunResult};
+use smartrob_explore::{run_exploration, EndReason, RunConfig, RunResult, TimeLimit};
 use smartrob_sim::{Realism, SimConfig, World};
 use smartrob_slam::filter::FilterKind;
 
@@ -30,7 +30,7 @@ fn run(width: f64, thick: bool, seed: u64) -> RunResult {
     // The policy under test, not the sensor model: the ideal preset (the realistic default is
     // the SLAM side's to cope with).
     config.sim = SimConfig::preset(Realism::Ideal);
-    config.max_time = 600.0;
+    config.max_time = TimeLimit::Seconds(600.0);
     run_exploration(&world, &config, &mut |_, _| {}).unwrap()
 }
 

@@ -10,7 +10,7 @@ use smartrob_explore::output::steps::{
 };
 use smartrob_explore::output::MapFile;
 use smartrob_explore::pipeline::logrun::{run_log, LogRunConfig};
-use smartrob_explore::{run_exploration, RunConfig, RunRecord};
+use smartrob_explore::{run_exploration, RunConfig, RunRecord, TimeLimit};
 use smartrob_sim::World;
 use smartrob_slam::filter::FilterKind;
 use std::path::PathBuf;
@@ -106,7 +106,7 @@ fn recording_steps_changes_nothing_and_replays_to_the_final_map() {
     let dir = temp_dir("explore");
     let world = world();
     let mut config = RunConfig::new(4, FilterKind::Full);
-    config.max_time = 90.0;
+    config.max_time = TimeLimit::Seconds(90.0);
     let plain = run_exploration(&world, &config, &mut |_, _| {}).unwrap();
     config.steps = Some(dir.join("steps.jsonl.gz"));
     config.record = Some(dir.join("run.clf"));
@@ -170,7 +170,7 @@ fn recording_steps_changes_nothing_and_replays_to_the_final_map() {
 fn the_simplified_filter_records_zero_cross_correlations() {
     let dir = temp_dir("simplified");
     let mut config = RunConfig::new(4, FilterKind::Simplified);
-    config.max_time = 30.0;
+    config.max_time = TimeLimit::Seconds(30.0);
     config.steps = Some(dir.join("steps.jsonl.gz"));
     let run = run_exploration(&world(), &config, &mut |_, _| {}).unwrap();
     let (_, records) = read_steps(&dir.join("steps.jsonl.gz")).unwrap();

@@ -3,7 +3,7 @@
 //! worlds: a thin partition with a door, a thin T-wall, a free-standing thin wall in a room. Each
 //! run (full EKF, two seeds) must end with every chain closed and the thin walls mapped.
 
-use smartrob_explore::{run_exploration, EndReason, RunConfig, RunResult};
+use smartrob_explore::{run_exploration, EndReason, RunConfig, RunResult, TimeLimit};
 use smartrob_sim::{Realism, SimConfig, World};
 use smartrob_slam::filter::FilterKind;
 
@@ -13,7 +13,7 @@ fn run(toml: &str, name: &str, seed: u64) -> RunResult {
     // The policy under test, not the sensor model: the ideal preset (the realistic default is
     // the SLAM side's to cope with).
     config.sim = SimConfig::preset(Realism::Ideal);
-    config.max_time = 600.0;
+    config.max_time = TimeLimit::Seconds(600.0);
     run_exploration(&world, &config, &mut |_, _| {}).unwrap()
 }
 

@@ -24,13 +24,75 @@ pub type RunResult = RunRecord;
 /// The per-step record's default snapshot interval, steps.
 pub const DEFAULT_SNAPSHOT_EVERY: usize = 50;
 
+/// When an exploration run ends with `timeout`, in simulated seconds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TimeLimit {
+    /// Scaled with the world: [`TimeLimit::AUTO_S_PER_METRE`] simulated seconds per metre of
+    /// its surfaces (every edge, and every pillar's circumference), within
+    /// [`TimeLimit::AUTO_MIN_S`]..=[`TimeLimit::AUTO_MAX_S`]. Wall following covers a contour at
+    /// about 0.25 m/s and goes round most of them on both sides, so a large floor needs longer
+    /// than a fixed limit chosen for a lab; the cap bounds the wall time on a whole imported
+    /// building (the full EKF's update grows with the square of the map's lines).
+    Auto,
+    /// This many simulated seconds (positive), whatever the world.
+    Seconds(f64),
+}
+
+impl TimeLimit {
+    /// The shortest automatic limit, simulated seconds.
+    pub const AUTO_MIN_S: f64 = 1200.0;
+    /// Simulated seconds per metre of the world's surfaces in the automatic limit. Chosen on the
+    /// generated tuning worlds (`mixed` 1–40, run seeds 1–3): the runs that closed every chain
+    /// took at most 6.5 s per metre.
+    pub const AUTO_S_PER_METRE: f64 = 8.0;
+    /// The longest automatic limit, simulated seconds (one hour).
+    pub const AUTO_MAX_S: f64 = 3600.0;
+
+    /// The limit in simulated seconds for a run in `world`.
+    #[must_use]
+    pub fn seconds(self, world: &World) -> f64 {
+        match self {
+            TimeLimit::Seconds(s) => s,
+            TimeLimit::Auto => {
+                let edges: f64 = world.edges().iter().map(|[a, b]| (b - a).norm()).sum();
+                let circles: f64 = world.circles.iter().map(|c| std::f64::consts::TAU * c.radius).sum();
+                (Self::AUTO_S_PER_METRE * (edges + circles)).clamp(Self::AUTO_MIN_S, Self::AUTO_MAX_S)
+            }
+        }
+    }
+}
+
+impl std::fmt::Display for TimeLimit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            TimeLimit::Auto => f.write_str("auto"),
+            TimeLimit::Seconds(s) => write!(f, "{s}"),
+        }
+    }
+}
+
+impl std::str::FromStr for TimeLimit {
+    type Err = String;
+
+    /// `auto` or a positive, finite number of seconds.
+    fn from_str(text: &str) -> Result<Self, String> {
+        if text.trim().eq_ignore_ascii_case("auto") {
+            return Ok(TimeLimit::Auto);
+        }
+        match text.trim().parse::<f64>() {
+            Ok(s) if s.is_finite() && s > 0.0 => Ok(TimeLimit::Seconds(s)),
+            _ => Err(format!("{text:?} is not `auto` or a positive number of seconds")),
+        }
+    }
+}
+
 /// Everything that fixes a run: with the same world and config, the same bits come out.
 #[derive(Debug, Clone)]
 pub struct RunConfig {
     /// Seed of every random draw in the simulator.
     pub seed: u64,
-    /// Simulated seconds after which the run ends with `timeout`.
-    pub max_time: f64,
+    /// When the run ends with `timeout` (default [`TimeLimit::Auto`]: scaled with the world).
+    pub max_time: TimeLimit,
     /// Simulator settings.
     pub sim: SimConfig,
     /// Feature extraction settings.
@@ -225,7 +287,7 @@ impl RunConfig {
     pub fn new(seed: u64, filter: FilterKind) -> Self {
         RunConfig {
             seed,
-            max_time: 1200.0,
+            max_time: TimeLimit::Auto,
             sim: SimConfig::preset(Realism::Lms200),
             extraction: ExtractionConfig::default(),
             slam: simulated_slam(filter),
@@ -256,12 +318,13 @@ pub enum RunError {
 }
 
 impl RunConfig {
-    /// The run configuration as JSON, for the per-step record's header.
+    /// The run configuration as JSON, for the per-step record's header; `max_time` is the limit
+    /// in seconds for `world`.
     #[must_use]
-    pub fn to_json(&self) -> serde_json::Value {
+    pub fn to_json(&self, world: &World) -> serde_json::Value {
         serde_json::json!({
             "seed": self.seed,
-            "max_time": self.max_time,
+            "max_time": self.max_time.seconds(world),
             "sim": format!("{:?}", self.sim),
             "extraction": format!("{:?}", self.extraction),
             "slam": format!("{:?}", self.slam),
@@ -283,6 +346,7 @@ pub fn run_exploration(
     progress: &mut dyn FnMut(f64, &str),
 ) -> Result<RunResult, RunError> {
     let clock = std::time::Instant::now();
+    let max_time = config.max_time.seconds(world);
     let mut sim = Simulator::new(world, config.sim, config.seed);
     let mut explorer = Explorer::new(config.explorer, &config.sim.robot);
     let map_to_world = sim.true_pose();
@@ -328,7 +392,7 @@ pub fn run_exploration(
                     })
                     .collect(),
             ),
-            config: config.to_json(),
+            config: config.to_json(world),
         };
         (path.as_path(), header)
     });
@@ -370,7 +434,7 @@ pub fn run_exploration(
         if let Some(reason) = explorer.ended() {
             break reason;
         }
-        if t >= config.max_time {
+        if t >= max_time {
             break EndReason::Timeout;
         }
         sim.set_command(WheelCommand::from_twist(twist.v, twist.omega, wheel_separation));
@@ -401,4 +465,46 @@ pub fn run_exploration(
     }
     run.wall_time = clock.elapsed().as_secs_f64();
     Ok(run)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::TimeLimit;
+    use smartrob_sim::World;
+
+    fn square_room(side: f64, pillar: Option<f64>) -> World {
+        let mut text = format!(
+            "name = \"room\"\n[robot]\nx = 1.0\ny = 1.0\nheading_deg = 0.0\n[[walls]]\npoints = [[0.0, 0.0], [{side}, 0.0], [{side}, {side}], [0.0, {side}]]\nclosed = true\n"
+        );
+        if let Some(r) = pillar {
+            text.push_str(&format!("[[circles]]\ncenter = [{c}, {c}]\nradius = {r}\n", c = side / 2.0));
+        }
+        World::from_toml_str(&text, "room.toml").unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    #[test]
+    fn the_automatic_limit_grows_with_the_surfaces_and_never_falls_below_its_minimum() {
+        assert_eq!(TimeLimit::Auto.seconds(&square_room(8.0, None)), TimeLimit::AUTO_MIN_S);
+        let hall = TimeLimit::Auto.seconds(&square_room(60.0, None));
+        assert!((hall - TimeLimit::AUTO_S_PER_METRE * 240.0).abs() < 1e-9, "{hall}");
+        let with_pillar = TimeLimit::Auto.seconds(&square_room(60.0, Some(1.0)));
+        let pillar = TimeLimit::AUTO_S_PER_METRE * std::f64::consts::TAU;
+        assert!((with_pillar - hall - pillar).abs() < 1e-9, "{with_pillar} vs {hall} + {pillar}");
+        assert_eq!(TimeLimit::Auto.seconds(&square_room(200.0, None)), TimeLimit::AUTO_MAX_S);
+        assert_eq!(TimeLimit::Seconds(30.0).seconds(&square_room(200.0, None)), 30.0);
+    }
+
+    #[test]
+    fn a_time_limit_parses_from_auto_or_a_positive_number() {
+        assert_eq!("auto".parse::<TimeLimit>(), Ok(TimeLimit::Auto));
+        assert_eq!(" AUTO ".parse::<TimeLimit>(), Ok(TimeLimit::Auto));
+        assert_eq!("900".parse::<TimeLimit>(), Ok(TimeLimit::Seconds(900.0)));
+        assert_eq!("0.5".parse::<TimeLimit>(), Ok(TimeLimit::Seconds(0.5)));
+        for bad in ["0", "-3", "nan", "inf", "", "soon"] {
+            let err = bad.parse::<TimeLimit>().expect_err(bad);
+            assert!(err.contains("auto"), "{bad}: {err}");
+        }
+        assert_eq!(TimeLimit::Auto.to_string(), "auto");
+        assert_eq!(TimeLimit::Seconds(12.5).to_string(), "12.5");
+    }
 }
