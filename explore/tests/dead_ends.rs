@@ -36,3 +36,14 @@ fn a_face_open_beside_a_dead_end_corridor_is_closed_mixed_10() {
 fn a_face_open_beside_a_dead_end_corridor_is_closed_mixed_31() {
     check(31);
 }
+
+/// A 0.4 m jamb stub beside the start and a 0.3 m one at a 0.9 m door, each with its far face
+/// unmapped (too short to extract from where the robot passed): the first was set aside when the
+/// first contour came round (it lay near where that contour was joined) before it was ever a
+/// goal; the second was approached on its seen side, the next jamb's far face across the door
+/// taken for its own wall's other face. Both ended `no_reachable_open_ends` (recall 0.996) at
+/// cce359a. Found on held-out seed 254.
+#[test]
+fn a_jamb_stubs_unmapped_far_face_is_looked_at_from_its_side_mixed_254() {
+    check(254);
+}

@@ -241,8 +241,8 @@ pub struct ExplorerConfig {
     pub face_goal_radius: f64,
     /// Open ends this close to a set-aside one are set aside too, m (default 0.5).
     pub set_aside_radius: f64,
-    /// After a contour closes, its open ends this close to where it was joined are set aside, m
-    /// (default 1.0).
+    /// After a contour closes, its open ends this close to where it was joined are set aside
+    /// once they had their second pass with the wall on the other side, m (default 1.0).
     pub joined_radius: f64,
     /// A new keyframe enters the planning grid after this much movement, m (default 0.3) ...
     pub keyframe_distance: f64,
@@ -634,11 +634,14 @@ impl Explorer {
                 if came_round {
                     self.stats.contours_closed += 1;
                     let (joined, target) = (*joined, *target);
-                    // Open ends near where this contour was joined, and the one the robot came
-                    // for, are still open after going around it: following them again would loop.
-                    // The one it came for gets a second pass with the wall on the other side
-                    // first: keeping to one side, the robot leaves an open end by the way it
-                    // came when the unseen part lies the other way (a dead-end slot beside it).
+                    // The open end the robot came for is still open after going around its
+                    // contour: following it again the same way would loop. It gets a second
+                    // pass with the wall on the other side first: keeping to one side, the robot
+                    // leaves an open end by the way it came when the unseen part lies the other
+                    // way (a dead-end slot beside it). Open ends near where the contour was
+                    // joined are set aside once they had that second pass; before, they stay
+                    // goals: one never travelled to may be a tip whose goal lies on its unseen
+                    // side, off this contour (a jamb stub beside the start, generated mixed 254).
                     let ends: Vec<OpenEnd> = open_ends(map.chains_with(&self.sides)).copied().collect();
                     let mut again = None;
                     for end in ends {
@@ -646,7 +649,7 @@ impl Explorer {
                         let retried = self.retried.iter().any(|r| (r - end.point).norm() < c.set_aside_radius);
                         if came_for && !retried && again.is_none() {
                             again = Some(end);
-                        } else if came_for || (end.point - joined).norm() < c.joined_radius {
+                        } else if came_for || (retried && (end.point - joined).norm() < c.joined_radius) {
                             self.set_aside(end.point, "still open after following its contour");
                         }
                     }
@@ -923,12 +926,15 @@ impl Explorer {
                 return false;
             }
             let parallel = other.line.direction().dot(&direction).abs() >= chain.max_parallel_angle.cos();
-            // Across the wall, on the unseen side.
-            let across = (other.segment.closest_point(end.point) - end.point).dot(&unseen);
+            // Across the wall, on the unseen side, beside the end (not the face of the next
+            // wall beyond a door: a 0.3 m jamb stub's own far face too short to map yet) ...
+            let to_other = other.segment.closest_point(end.point) - end.point;
+            let across = to_other.dot(&unseen);
             // ... and running on past the end: beside the point beyond it.
             parallel
                 && across > chain.min_wall_thickness
                 && across < chain.max_wall_thickness
+                && to_other.norm() < chain.max_wall_thickness
                 && (other.segment.closest_point(beyond) - beyond).norm() < chain.max_wall_thickness
         });
         if other_face {
@@ -1213,9 +1219,17 @@ mod tests {
         assert_eq!(radius, config.face_goal_radius);
 
         // The other face ends where this one does: the two faces of a door jamb, no wall goes on.
-        let jamb = snapshot(vec![face, line(1, [-3.0, 0.15], [0.0, 0.15])]);
+        let jamb = snapshot(vec![face.clone(), line(1, [-3.0, 0.15], [0.0, 0.15])]);
         let (tip, _) = explorer.tip_goal(&jamb, &end).expect("one side seen");
         assert!(tip.y > 0.0, "not a face whose wall goes on: {tip}");
+
+        // The face is a jamb stub's, its far face unmapped; beyond a door 0.85 m wide the next
+        // jamb's far face, 0.2 m across, passes beside the point beyond the end but not beside
+        // the end: not this wall's other face (generated mixed 254).
+        let door = snapshot(vec![face, line(1, [0.85, 0.2], [1.35, 0.2])]);
+        let (tip, radius) = explorer.tip_goal(&door, &end).expect("one side seen");
+        assert!((tip - Point2::new(0.0, config.tip_goal_distance)).norm() < 1e-9, "the stub's far side: {tip}");
+        assert_eq!(radius, config.tip_goal_radius);
     }
 
     /// In a gap 0.9 m wide, 0.37 m from one side and 0.53 m from the other, the near side lies
