@@ -47,3 +47,12 @@ fn a_face_open_beside_a_dead_end_corridor_is_closed_mixed_31() {
 fn a_jamb_stubs_unmapped_far_face_is_looked_at_from_its_side_mixed_254() {
     check(254);
 }
+
+/// A thick wall's face that stops 0.36 m short of the wall it meets at a concave corner, at the
+/// end of a slot the robot had not been into: the goal 0.6 m beyond the end lay past that wall,
+/// on its far side, was reached there and the end set aside (`no_reachable_open_ends`, recall
+/// 0.998, at a8e576c). Now the goal stops short of a mapped wall across the way.
+#[test]
+fn a_face_short_of_a_wall_across_the_way_is_looked_at_from_its_side_mixed_40() {
+    check(40);
+}

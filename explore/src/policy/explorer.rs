@@ -920,7 +920,12 @@ impl Explorer {
         let unseen = self.sides.unseen_side_near(line, index, map.chain_config.thin_tip_tolerance)?;
         let chain = &map.chain_config;
         let direction = line.line.direction();
-        let beyond = end.point + end.outward * c.goal_beyond_end;
+        // Beyond the end, but short of a mapped wall across the way (a face that stops short of
+        // the wall it meets at a concave corner: the unseen piece lies between them, and the
+        // point beyond would lie in that wall or past it, on its far side).
+        let reach =
+            crossing_ahead(map, end, c.goal_beyond_end).map_or(c.goal_beyond_end, |t| (t / 2.0).min(c.goal_beyond_end));
+        let beyond = end.point + end.outward * reach;
         let other_face = map.lines.iter().any(|other| {
             if other.id == line.id || other.observations < chain.min_observations {
                 return false;
@@ -991,6 +996,34 @@ impl Explorer {
         Twist { v, omega }
     }
 }
+
+/// How far along `end.outward` from the open end, within `reach`, the first other mapped segment
+/// crosses the way (lines seen at least the chains' `min_observations` times; a crossing closer
+/// than [`CROSSING_MIN_DISTANCE`] is the end's own corner, not a wall across the way).
+fn crossing_ahead(map: &MapSnapshot, end: &OpenEnd, reach: f64) -> Option<f64> {
+    let cross = |a: nalgebra::Vector2<f64>, b: nalgebra::Vector2<f64>| a.x * b.y - a.y * b.x;
+    let ray = end.outward * reach;
+    map.lines
+        .iter()
+        .filter(|l| l.id != end.line && l.observations >= map.chain_config.min_observations)
+        .filter_map(|l| {
+            let (p, q) = (l.segment[0], l.segment[1]);
+            let along = q - p;
+            let denominator = cross(ray, along);
+            if denominator.abs() < 1e-12 {
+                return None; // parallel
+            }
+            let to_p = p - end.point;
+            let t = cross(to_p, along) / denominator; // fraction of the ray
+            let u = cross(to_p, ray) / denominator; // fraction of the segment
+            ((0.0..=1.0).contains(&t) && (0.0..=1.0).contains(&u) && t * reach > CROSSING_MIN_DISTANCE)
+                .then_some(t * reach)
+        })
+        .min_by(f64::total_cmp)
+}
+
+/// See [`crossing_ahead`], metres.
+const CROSSING_MIN_DISTANCE: f64 = 0.1;
 
 /// The largest line id of the map (0 when empty): a larger one later means a new line.
 fn newest_line(map: &MapSnapshot) -> u32 {
@@ -1226,10 +1259,25 @@ mod tests {
         // The face is a jamb stub's, its far face unmapped; beyond a door 0.85 m wide the next
         // jamb's far face, 0.2 m across, passes beside the point beyond the end but not beside
         // the end: not this wall's other face (generated mixed 254).
-        let door = snapshot(vec![face, line(1, [0.85, 0.2], [1.35, 0.2])]);
+        let door = snapshot(vec![face.clone(), line(1, [0.85, 0.2], [1.35, 0.2])]);
         let (tip, radius) = explorer.tip_goal(&door, &end).expect("one side seen");
         assert!((tip - Point2::new(0.0, config.tip_goal_distance)).norm() < 1e-9, "the stub's far side: {tip}");
         assert_eq!(radius, config.tip_goal_radius);
+
+        // The face stops 0.36 m short of a wall across the way (a concave corner it has not been
+        // seen into), its other face running on to that wall: the goal lies in front of the
+        // unseen piece, short of the wall, not 0.6 m beyond the end on the wall's far side
+        // (generated mixed 40).
+        let wall_across = line(2, [0.36, -3.0], [0.36, 0.5]);
+        let corner = snapshot(vec![face.clone(), line(1, [-3.0, 0.2], [0.36, 0.2]), wall_across]);
+        let (goal, radius) = explorer.tip_goal(&corner, &end).expect("one side seen");
+        assert!((goal - Point2::new(0.18, -config.face_goal_offset)).norm() < 1e-9, "short of the wall: {goal}");
+        assert_eq!(radius, config.face_goal_radius);
+        // A segment meeting the end itself (within 0.1 m) is the end's own corner, not in the way.
+        let own_corner =
+            snapshot(vec![face.clone(), line(1, [-3.0, 0.15], [5.0, 0.15]), line(2, [0.05, -1.0], [0.05, 0.1])]);
+        let (goal, _) = explorer.tip_goal(&own_corner, &end).expect("one side seen");
+        assert!((goal - Point2::new(config.goal_beyond_end, -config.face_goal_offset)).norm() < 1e-9, "{goal}");
     }
 
     /// In a gap 0.9 m wide, 0.37 m from one side and 0.53 m from the other, the near side lies
