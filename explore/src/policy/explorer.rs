@@ -226,6 +226,9 @@ pub struct ExplorerConfig {
     pub goal_beyond_end: f64,
     /// ... and any free cell within this of it will do, m (default 0.9).
     pub goal_radius: f64,
+    /// Where a mapped segment crosses the way sooner, that goal lies halfway to it instead,
+    /// unless it crosses within this distance of the end (the end's own corner), m (default 0.1).
+    pub own_corner_distance: f64,
     /// A thin-wall tip seen from one side only is looked at from a goal this far from the tip
     /// on the unseen side, m (default 0.8; where no path leads there, the goal beyond the end) ...
     pub tip_goal_distance: f64,
@@ -310,6 +313,7 @@ impl Default for ExplorerConfig {
             map_obstacle_range: 1.0,
             map_obstacle_spacing: 0.05,
             goal_beyond_end: 0.6,
+            own_corner_distance: 0.1,
             goal_radius: 0.9,
             tip_goal_distance: 0.8,
             tip_goal_radius: 0.3,
@@ -923,8 +927,8 @@ impl Explorer {
         // Beyond the end, but short of a mapped wall across the way (a face that stops short of
         // the wall it meets at a concave corner: the unseen piece lies between them, and the
         // point beyond would lie in that wall or past it, on its far side).
-        let reach =
-            crossing_ahead(map, end, c.goal_beyond_end).map_or(c.goal_beyond_end, |t| (t / 2.0).min(c.goal_beyond_end));
+        let reach = crossing_ahead(map, end, c.goal_beyond_end, c.own_corner_distance)
+            .map_or(c.goal_beyond_end, |t| (t / 2.0).min(c.goal_beyond_end));
         let beyond = end.point + end.outward * reach;
         let other_face = map.lines.iter().any(|other| {
             if other.id == line.id || other.observations < chain.min_observations {
@@ -998,32 +1002,26 @@ impl Explorer {
 }
 
 /// How far along `end.outward` from the open end, within `reach`, the first other mapped segment
-/// crosses the way (lines seen at least the chains' `min_observations` times; a crossing closer
-/// than [`CROSSING_MIN_DISTANCE`] is the end's own corner, not a wall across the way).
-fn crossing_ahead(map: &MapSnapshot, end: &OpenEnd, reach: f64) -> Option<f64> {
-    let cross = |a: nalgebra::Vector2<f64>, b: nalgebra::Vector2<f64>| a.x * b.y - a.y * b.x;
+/// crosses the way (lines seen at least the chains' `min_observations` times; a crossing within
+/// `own_corner` of the end is the end's own corner, not a wall across the way).
+fn crossing_ahead(map: &MapSnapshot, end: &OpenEnd, reach: f64, own_corner: f64) -> Option<f64> {
     let ray = end.outward * reach;
     map.lines
         .iter()
         .filter(|l| l.id != end.line && l.observations >= map.chain_config.min_observations)
         .filter_map(|l| {
-            let (p, q) = (l.segment[0], l.segment[1]);
-            let along = q - p;
-            let denominator = cross(ray, along);
+            let along = l.segment.end - l.segment.start;
+            let denominator = ray.perp(&along);
             if denominator.abs() < 1e-12 {
                 return None; // parallel
             }
-            let to_p = p - end.point;
-            let t = cross(to_p, along) / denominator; // fraction of the ray
-            let u = cross(to_p, ray) / denominator; // fraction of the segment
-            ((0.0..=1.0).contains(&t) && (0.0..=1.0).contains(&u) && t * reach > CROSSING_MIN_DISTANCE)
-                .then_some(t * reach)
+            let to_start = l.segment.start - end.point;
+            let t = to_start.perp(&along) / denominator; // fraction of the ray
+            let u = to_start.perp(&ray) / denominator; // fraction of the segment
+            ((0.0..=1.0).contains(&t) && (0.0..=1.0).contains(&u) && t * reach > own_corner).then_some(t * reach)
         })
         .min_by(f64::total_cmp)
 }
-
-/// See [`crossing_ahead`], metres.
-const CROSSING_MIN_DISTANCE: f64 = 0.1;
 
 /// The largest line id of the map (0 when empty): a larger one later means a new line.
 fn newest_line(map: &MapSnapshot) -> u32 {
