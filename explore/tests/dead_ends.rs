@@ -4,7 +4,8 @@
 //! contour with the wall on the left left it open by the way it came; both runs ended
 //! `no_reachable_open_ends` (recall 0.99). Now the goal lies on the seen side and an end left
 //! open gets a second pass with the wall on the other side. The default sensor (`lms200`), full
-//! EKF, seed 1.
+//! EKF, seed 1. And ends that no scan has come near: the corner of a hall beyond the scanner's
+//! range.
 
 use smartrob_explore::{run_exploration, EndReason, RunConfig, RunResult};
 use smartrob_sim::generate::{generate_world, GenerateConfig, WorldKind};
@@ -55,4 +56,14 @@ fn a_jamb_stubs_unmapped_far_face_is_looked_at_from_its_side_mixed_254() {
 #[test]
 fn a_face_short_of_a_wall_across_the_way_is_looked_at_from_its_side_mixed_40() {
     check(40);
+}
+
+/// A 24 × 16 m floor whose hall corner lies farther from every pose the robot had reached than
+/// the scanner's range: both walls' ends there were open, the goals beyond them in cells no scan
+/// had swept, and the planner, which wanted a goal cell seen free, set both aside
+/// (`no_reachable_open_ends`, recall 0.95, at 142da42). Now a goal never swept is planned to
+/// when no seen one is reachable. Found on mixed 1–200.
+#[test]
+fn a_hall_corner_beyond_the_scanners_range_is_reached_mixed_52() {
+    check(52);
 }

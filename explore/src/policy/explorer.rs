@@ -120,9 +120,17 @@ pub struct ExplorerConfig {
     pub trail_spacing: f64,
     /// Contour length after which following is given up as stuck, m (default 400).
     pub max_follow_length: f64,
-    /// Time without [`ExplorerConfig::progress_distance`] of progress after which the run is
+    /// Time without [`ExplorerConfig::progress_distance`] of progress after which the robot is
     /// stuck, s (default 40).
     pub stuck_time: f64,
+    /// Times the robot gets out of being stuck before the run ends `stuck` (default 3): it
+    /// backs away, sets aside the open end it was after and those within
+    /// [`ExplorerConfig::stuck_set_aside_radius`], and goes to the nearest other one. A wall
+    /// follower wedged in a pocket of clutter (turning back and forth on the spot) otherwise
+    /// ended the whole run there, with most of the building unseen.
+    pub stuck_recoveries: usize,
+    /// Open ends this close to where the robot got stuck are set aside with it, m (default 1.0).
+    pub stuck_set_aside_radius: f64,
     /// Movement that counts as progress, m (default 0.25).
     pub progress_distance: f64,
     /// After a bump: back away (reverse, or forward when the contact is behind) for this long,
@@ -273,6 +281,8 @@ impl Default for ExplorerConfig {
             trail_spacing: 0.2,
             max_follow_length: 400.0,
             stuck_time: 40.0,
+            stuck_recoveries: 3,
+            stuck_set_aside_radius: 1.0,
             progress_distance: 0.25,
             backoff_time: 1.0,
             backoff_speed: 0.15,
@@ -389,6 +399,8 @@ pub struct ExplorerStats {
     pub paths_planned: usize,
     /// Bumps recovered from.
     pub bumps: usize,
+    /// Times the robot got out of being stuck ([`ExplorerConfig::stuck_recoveries`]).
+    pub stuck_recoveries: usize,
     /// Open ends set aside as unreachable.
     pub blacklisted: Vec<Blacklisted>,
 }
@@ -522,8 +534,11 @@ impl Explorer {
         if (here - self.progress_anchor.0).norm() > c.progress_distance {
             self.progress_anchor = (here, time);
         } else if time - self.progress_anchor.1 > c.stuck_time {
-            self.mode = Mode::Done(EndReason::Stuck);
-            return Twist::default();
+            if self.stats.stuck_recoveries >= c.stuck_recoveries {
+                self.mode = Mode::Done(EndReason::Stuck);
+                return Twist::default();
+            }
+            return self.recover_from_stuck(time, map);
         }
 
         self.gather_control_points(pose, points_in_robot, map);
@@ -857,6 +872,47 @@ impl Explorer {
         map.lines.iter().any(|l| l.observations < self.config.settle_observations)
     }
 
+    /// Out of being stuck: set aside the open end the robot was after and those near it, back
+    /// away towards the more open side, then go to the nearest other open end (the run ends
+    /// `stuck` when no other is reachable).
+    fn recover_from_stuck(&mut self, time: f64, map: &MapSnapshot) -> Twist {
+        let c = self.config;
+        self.stats.stuck_recoveries += 1;
+        let here = Point2::new(map.pose.x, map.pose.y);
+        self.progress_anchor = (here, time);
+        fn target_of(mode: &Mode) -> Option<Point2<f64>> {
+            match mode {
+                Mode::Follow { target, .. } => *target,
+                Mode::Travel { target, .. } => Some(*target),
+                Mode::Backoff { resume, .. } | Mode::Wait { resume, .. } => target_of(resume),
+                Mode::FindWall | Mode::Settle { .. } | Mode::Done(_) => None,
+            }
+        }
+        if let Some(target) = target_of(&self.mode) {
+            self.set_aside(target, "stuck on the way to it");
+        }
+        let near: Vec<Point2<f64>> = open_ends(map.chains_with(&self.sides))
+            .map(|e| e.point)
+            .filter(|p| (p - here).norm() < c.stuck_set_aside_radius)
+            .collect();
+        for point in near {
+            self.set_aside(point, "near where the robot got stuck");
+        }
+        self.side = c.side;
+        let _ = self.choose_next(time, map);
+        if matches!(self.mode, Mode::Done(_) | Mode::Settle { .. }) {
+            // Nowhere else to go: the run ends where the robot is stuck.
+            self.mode = Mode::Done(EndReason::Stuck);
+            return Twist::default();
+        }
+        let scan = ScanView::new(&self.points_for_control, &c, self.side, self.body);
+        let direction = if scan.rear_clearance < scan.front_clearance { 1.0 } else { -1.0 };
+        let resume = Box::new(std::mem::replace(&mut self.mode, Mode::FindWall));
+        self.mode =
+            Mode::Backoff { until: time + c.backoff_time, turn_until: time + c.backoff_time, direction, resume };
+        Twist::default()
+    }
+
     /// After a contour closed (or a travel failed): go to the nearest reachable open end, or end.
     fn choose_next(&mut self, time: f64, map: &MapSnapshot) -> Twist {
         let c = self.config;
@@ -902,10 +958,15 @@ impl Explorer {
             preferred: c.clearance.max(min_clearance),
             soft: c.soft_clearance,
         };
-        let path = self
-            .tip_goal(map, end)
+        // Where neither goal was ever swept by a scan (an end farther from every pose so far
+        // than the scanner's range), stand there all the same: the path may cross unseen space
+        // already, and the end comes into view on the way.
+        let tip = self.tip_goal(map, end);
+        let path = tip
             .and_then(|(goal, radius)| self.grid.plan(here, goal, clearance, radius))
-            .or_else(|| self.grid.plan(here, beyond.0, clearance, beyond.1));
+            .or_else(|| self.grid.plan(here, beyond.0, clearance, beyond.1))
+            .or_else(|| tip.and_then(|(goal, radius)| self.grid.plan_into_unknown(here, goal, clearance, radius)))
+            .or_else(|| self.grid.plan_into_unknown(here, beyond.0, clearance, beyond.1));
         let Some(path) = path else { return false };
         self.stats.paths_planned += 1;
         self.side = c.side;
@@ -1394,6 +1455,44 @@ mod tests {
             Some(false)
         );
         assert_eq!(ScanView::new(&[], &ExplorerConfig::default(), Side::Left, explorer.body).contact_ahead, None);
+    }
+
+    /// Stuck with an open end elsewhere (a free-standing wall across the room): the robot backs
+    /// off and travels there, up to `stuck_recoveries` times, each time setting aside the end it
+    /// was after; then the run ends `stuck`.
+    #[test]
+    fn stuck_with_an_open_end_elsewhere_backs_off_and_goes_there() {
+        let map = closed_room(&[(7, [0.5, 1.2, 1.5, 1.2], 50)]);
+        let config = ExplorerConfig::default();
+        let mut stuck = explorer(config);
+        let points = wall_ahead();
+        let mut t = 0.0;
+        while stuck.stats().stuck_recoveries == 0 && t < 2.0 * config.stuck_time {
+            stuck.step(t, false, &points, &map);
+            t += 0.1;
+        }
+        assert!(t > config.stuck_time && t < config.stuck_time + 1.0, "stuck after {t:.1} s");
+        assert_eq!(stuck.stats().stuck_recoveries, 1);
+        assert_eq!(stuck.mode_name(), "backing off");
+        assert!(stuck.ended().is_none());
+        assert!(stuck.goal().is_some(), "a path to the wall's open end waits after backing off");
+        while stuck.ended().is_none() && t < 10.0 * config.stuck_time {
+            stuck.step(t, false, &points, &map);
+            t += 0.1;
+        }
+        assert_eq!(stuck.ended(), Some(EndReason::Stuck));
+        assert!(stuck.stats().stuck_recoveries <= config.stuck_recoveries);
+        let reasons: Vec<&str> = stuck.stats().blacklisted.iter().map(|b| b.reason.as_str()).collect();
+        assert!(reasons.contains(&"stuck on the way to it"), "{reasons:?}");
+        // With none allowed, the first time ends the run.
+        let mut once = explorer(ExplorerConfig { stuck_recoveries: 0, ..config });
+        let mut t = 0.0;
+        while once.ended().is_none() && t < 2.0 * config.stuck_time {
+            once.step(t, false, &points, &map);
+            t += 0.1;
+        }
+        assert_eq!(once.ended(), Some(EndReason::Stuck));
+        assert!(t < config.stuck_time + 1.0);
     }
 
     #[test]

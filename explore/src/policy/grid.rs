@@ -304,6 +304,31 @@ impl OccupancyGrid {
         clearance: Clearance,
         goal_radius: f64,
     ) -> Option<Vec<Point2<f64>>> {
+        self.plan_with(from, to, clearance, goal_radius, false)
+    }
+
+    /// As [`OccupancyGrid::plan`], but the goal cell may also be one never seen (never one seen
+    /// occupied): for a goal beyond what the scans have swept, such as the corner of a hall
+    /// farther from every pose so far than the scanner's range.
+    #[must_use]
+    pub fn plan_into_unknown(
+        &self,
+        from: Point2<f64>,
+        to: Point2<f64>,
+        clearance: Clearance,
+        goal_radius: f64,
+    ) -> Option<Vec<Point2<f64>>> {
+        self.plan_with(from, to, clearance, goal_radius, true)
+    }
+
+    fn plan_with(
+        &self,
+        from: Point2<f64>,
+        to: Point2<f64>,
+        clearance: Clearance,
+        goal_radius: f64,
+        unknown_goal: bool,
+    ) -> Option<Vec<Point2<f64>>> {
         let start = self.cell_of(from)?;
         let Clearance { least: clearance, preferred, soft } = clearance;
         let preferred = preferred.max(clearance);
@@ -323,7 +348,11 @@ impl OccupancyGrid {
                     let c = (g.0 + dx, g.1 + dy);
                     if f64::from(dx * dx + dy * dy).sqrt() * self.resolution <= goal_radius
                         && passable(c, need)
-                        && self.cell(c) == Cell::Free
+                        && match self.cell(c) {
+                            Cell::Free => true,
+                            Cell::Unknown => unknown_goal,
+                            Cell::Occupied => false,
+                        }
                     {
                         cells.push(c);
                     }
@@ -492,6 +521,36 @@ mod tests {
         let grid = room_scan_grid();
         // A clearance of 0.8 m does not fit through a 1.5 m gap.
         assert!(grid.plan(Point2::new(1.5, 1.0), Point2::new(4.5, 1.0), Clearance::uniform(0.8), 0.3).is_none());
+    }
+
+    /// A 2 m wide hall swept by scans only up to x = 4 m (the walls beyond were out of range):
+    /// a goal at x = 7 m lies in cells never seen. `plan` wants a goal cell seen free;
+    /// `plan_into_unknown` takes the unseen one, but never one seen occupied.
+    #[test]
+    fn a_goal_never_swept_is_planned_to_only_into_unknown() {
+        let mut grid = OccupancyGrid::new(Point2::new(-1.0, -1.0), Point2::new(9.0, 3.0), 0.05);
+        let hits: Vec<Point2<f64>> = (0..=80)
+            .flat_map(|i| {
+                let x = 0.05 * f64::from(i);
+                [Point2::new(x, 0.0), Point2::new(x, 2.0)]
+            })
+            .collect();
+        let pose = Pose2::new(0.5, 1.0, 0.0);
+        let in_robot: Vec<Point2<f64>> = hits.iter().map(|p| pose.inverse_transform_point(*p)).collect();
+        for _ in 0..3 {
+            grid.insert_scan(pose, &in_robot);
+        }
+        let (from, goal, clearance) = (Point2::new(0.5, 1.0), Point2::new(7.0, 1.0), Clearance::uniform(0.4));
+        assert_eq!(grid.cell(grid.cell_of(goal).unwrap()), Cell::Unknown);
+        assert!(grid.plan(from, goal, clearance, 0.3).is_none(), "the goal was never seen free");
+        let path = grid.plan_into_unknown(from, goal, clearance, 0.3).expect("a path into the unseen hall");
+        assert!((path.last().unwrap() - goal).norm() < 0.35, "path ends at {}", path.last().unwrap());
+        for p in &path {
+            assert!(p.y > 0.35 && p.y < 1.65, "waypoint {p} too close to a wall");
+        }
+        // A goal on a wall seen occupied stays out of reach either way.
+        let wall = Point2::new(2.0, 0.0);
+        assert!(grid.plan_into_unknown(from, wall, Clearance::uniform(0.0), 0.02).is_none());
     }
 
     #[test]
