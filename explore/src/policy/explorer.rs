@@ -961,12 +961,12 @@ impl Explorer {
         // Where neither goal was ever swept by a scan (an end farther from every pose so far
         // than the scanner's range), stand there all the same: the path may cross unseen space
         // already, and the end comes into view on the way.
-        let tip = self.tip_goal(map, end);
+        let (tip, unseen) = (self.tip_goal(map, end), crate::policy::grid::GoalCells::NotOccupied);
         let path = tip
             .and_then(|(goal, radius)| self.grid.plan(here, goal, clearance, radius))
             .or_else(|| self.grid.plan(here, beyond.0, clearance, beyond.1))
-            .or_else(|| tip.and_then(|(goal, radius)| self.grid.plan_into_unknown(here, goal, clearance, radius)))
-            .or_else(|| self.grid.plan_into_unknown(here, beyond.0, clearance, beyond.1));
+            .or_else(|| tip.and_then(|(goal, radius)| self.grid.plan_to(here, goal, clearance, radius, unseen)))
+            .or_else(|| self.grid.plan_to(here, beyond.0, clearance, beyond.1, unseen));
         let Some(path) = path else { return false };
         self.stats.paths_planned += 1;
         self.side = c.side;

@@ -53,6 +53,17 @@ pub struct OccupancyGrid {
     hits: Vec<(i32, i32)>,
 }
 
+/// Which cells may end a planned path.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GoalCells {
+    /// Only cells a scan has swept free.
+    SeenFree,
+    /// Also cells never seen (never one seen occupied): for a goal beyond what the scans have
+    /// swept, such as the corner of a hall farther from every pose so far than the scanner's
+    /// range.
+    NotOccupied,
+}
+
 /// The state of one cell.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Cell {
@@ -304,30 +315,18 @@ impl OccupancyGrid {
         clearance: Clearance,
         goal_radius: f64,
     ) -> Option<Vec<Point2<f64>>> {
-        self.plan_with(from, to, clearance, goal_radius, false)
+        self.plan_to(from, to, clearance, goal_radius, GoalCells::SeenFree)
     }
 
-    /// As [`OccupancyGrid::plan`], but the goal cell may also be one never seen (never one seen
-    /// occupied): for a goal beyond what the scans have swept, such as the corner of a hall
-    /// farther from every pose so far than the scanner's range.
+    /// As [`OccupancyGrid::plan`], with the goal cell taken from `goal`.
     #[must_use]
-    pub fn plan_into_unknown(
+    pub fn plan_to(
         &self,
         from: Point2<f64>,
         to: Point2<f64>,
         clearance: Clearance,
         goal_radius: f64,
-    ) -> Option<Vec<Point2<f64>>> {
-        self.plan_with(from, to, clearance, goal_radius, true)
-    }
-
-    fn plan_with(
-        &self,
-        from: Point2<f64>,
-        to: Point2<f64>,
-        clearance: Clearance,
-        goal_radius: f64,
-        unknown_goal: bool,
+        goal: GoalCells,
     ) -> Option<Vec<Point2<f64>>> {
         let start = self.cell_of(from)?;
         let Clearance { least: clearance, preferred, soft } = clearance;
@@ -350,7 +349,7 @@ impl OccupancyGrid {
                         && passable(c, need)
                         && match self.cell(c) {
                             Cell::Free => true,
-                            Cell::Unknown => unknown_goal,
+                            Cell::Unknown => goal == GoalCells::NotOccupied,
                             Cell::Occupied => false,
                         }
                     {
@@ -525,7 +524,7 @@ mod tests {
 
     /// A 2 m wide hall swept by scans only up to x = 4 m (the walls beyond were out of range):
     /// a goal at x = 7 m lies in cells never seen. `plan` wants a goal cell seen free;
-    /// `plan_into_unknown` takes the unseen one, but never one seen occupied.
+    /// `plan_to` with `GoalCells::NotOccupied` takes the unseen one, but never one seen occupied.
     #[test]
     fn a_goal_never_swept_is_planned_to_only_into_unknown() {
         let mut grid = OccupancyGrid::new(Point2::new(-1.0, -1.0), Point2::new(9.0, 3.0), 0.05);
@@ -543,14 +542,15 @@ mod tests {
         let (from, goal, clearance) = (Point2::new(0.5, 1.0), Point2::new(7.0, 1.0), Clearance::uniform(0.4));
         assert_eq!(grid.cell(grid.cell_of(goal).unwrap()), Cell::Unknown);
         assert!(grid.plan(from, goal, clearance, 0.3).is_none(), "the goal was never seen free");
-        let path = grid.plan_into_unknown(from, goal, clearance, 0.3).expect("a path into the unseen hall");
+        let path =
+            grid.plan_to(from, goal, clearance, 0.3, GoalCells::NotOccupied).expect("a path into the unseen hall");
         assert!((path.last().unwrap() - goal).norm() < 0.35, "path ends at {}", path.last().unwrap());
         for p in &path {
             assert!(p.y > 0.35 && p.y < 1.65, "waypoint {p} too close to a wall");
         }
         // A goal on a wall seen occupied stays out of reach either way.
         let wall = Point2::new(2.0, 0.0);
-        assert!(grid.plan_into_unknown(from, wall, Clearance::uniform(0.0), 0.02).is_none());
+        assert!(grid.plan_to(from, wall, Clearance::uniform(0.0), 0.02, GoalCells::NotOccupied).is_none());
     }
 
     #[test]
