@@ -4,8 +4,8 @@
 //! contour with the wall on the left left it open by the way it came; both runs ended
 //! `no_reachable_open_ends` (recall 0.99). Now the goal lies on the seen side and an end left
 //! open gets a second pass with the wall on the other side. The default sensor (`lms200`), full
-//! EKF, seed 1. And ends that no scan has come near: the corner of a hall beyond the scanner's
-//! range.
+//! EKF, seed 1. And ends that no scan has come near (the corner of a hall beyond the scanner's
+//! range), and a robot wedged on the spot that used to end the run.
 
 use smartrob_explore::{run_exploration, EndReason, RunConfig, RunResult};
 use smartrob_sim::generate::{generate_world, GenerateConfig, WorldKind};
@@ -18,7 +18,10 @@ fn run(world_seed: u64) -> RunResult {
 }
 
 fn check(world_seed: u64) {
-    let r = run(world_seed);
+    check_run(world_seed, &run(world_seed));
+}
+
+fn check_run(world_seed: u64, r: &RunResult) {
     let map = &r.verdict.as_ref().expect("a simulated run has a verdict").map;
     let what = format!(
         "mixed {world_seed}: ended {}, recall {:.3}, set aside {:?}",
@@ -66,4 +69,14 @@ fn a_face_short_of_a_wall_across_the_way_is_looked_at_from_its_side_mixed_40() {
 #[test]
 fn a_hall_corner_beyond_the_scanners_range_is_reached_mixed_52() {
     check(52);
+}
+
+/// A wall follower wedged on the spot (no 0.25 m of progress in 40 s, at 270–310 s) ended the run
+/// `stuck` with recall 0.45 at 142da42. Now it backs away, sets aside the open end it was after
+/// and goes to another; the floor is explored and every chain closes. Found on mixed 201–400.
+#[test]
+fn a_robot_wedged_on_the_spot_gets_out_and_closes_every_chain_mixed_250() {
+    let r = run(250);
+    assert!(r.explorer.stuck_recoveries >= 1, "the robot was never stuck: the test no longer tests this");
+    check_run(250, &r);
 }
