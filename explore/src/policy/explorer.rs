@@ -898,7 +898,7 @@ impl Explorer {
         for point in near {
             self.set_aside(point, "near where the robot got stuck");
         }
-        self.side = c.side;
+        // A travel planned by `choose_next` keeps the wall on the default side again.
         let _ = self.choose_next(time, map);
         if matches!(self.mode, Mode::Done(_) | Mode::Settle { .. }) {
             // Nowhere else to go: the run ends where the robot is stuck.
