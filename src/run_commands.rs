@@ -11,7 +11,6 @@ use smartrob_explore::output::{parse_covariances, write_atomic, MapFile};
 use smartrob_explore::pipeline::batch::{jsonl, markdown_table, merge_rows, read_jsonl, run_batch, BatchRow, Shard};
 use smartrob_explore::pipeline::logrun::{run_log, LogRunConfig};
 use smartrob_explore::pipeline::record::{ground_truth, verdict};
-use smartrob_explore::pipeline::run::incidence_spot;
 use smartrob_explore::{run_exploration, EndReason, RunConfig, RunResult, TimeLimit};
 use smartrob_sim::generate::{generate_world, GenerateConfig, WorldKind};
 use smartrob_sim::{Effect, Realism, SimConfig, Switch, World};
@@ -89,11 +88,12 @@ pub struct OdometryArgs {
     /// Systematic error: the left wheel's radius is off by this fraction (e.g. 0.01).
     #[arg(long, default_value_t = SimConfig::default().odometry.left_scale_error, allow_hyphen_values = true)]
     wheel_scale_error: f64,
-    /// The extractor models the range noise's growth towards grazing incidence with the
-    /// simulated laser's beam spot (`ExtractionConfig::incidence_spot`); off by default (README,
-    /// "Realism presets", gives what it changes). A `--record`ed log does not carry it.
-    #[arg(long)]
-    incidence_model: bool,
+    /// The extractor's model of the range noise's growth towards grazing incidence, from the
+    /// simulated laser's beam spot (`ExtractionConfig::incidence_spot`): `on`, `off`, or (without
+    /// the flag) on wherever the simulated laser has the incidence effect, as under the default
+    /// `lms200`. `--incidence-model` alone is `on`. A `--record`ed log carries it.
+    #[arg(long, value_name = "on|off", num_args = 0..=1, default_missing_value = "on", value_parser = parse_on_off)]
+    incidence_model: Option<bool>,
 }
 
 impl OdometryArgs {
@@ -114,9 +114,16 @@ impl OdometryArgs {
         }
         config.sim.odometry.wheel_noise = self.wheel_noise;
         config.sim.odometry.left_scale_error = self.wheel_scale_error;
-        if self.incidence_model {
-            config.extraction.incidence_spot = Some(incidence_spot(&config.sim.laser));
-        }
+        config.incidence_model = self.incidence_model;
+    }
+}
+
+/// `on` or `off`.
+fn parse_on_off(text: &str) -> Result<bool, String> {
+    match text.trim() {
+        "on" => Ok(true),
+        "off" => Ok(false),
+        other => Err(format!("expected on or off, got `{other}`")),
     }
 }
 

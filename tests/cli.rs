@@ -363,18 +363,25 @@ fn map_json(mut cmd: Command, out: &Path, flag: Option<&str>, ok: &[i32]) -> Str
 }
 
 #[test]
-fn explore_takes_the_incidence_model_and_it_changes_the_map() {
+fn explore_takes_the_incidence_model_on_by_default_under_lms200_and_off_changes_the_map() {
     let dir = temp_dir("incidence");
-    let map = |flag: Option<&str>, name: &str| {
+    let map = |flags: &[&str], name: &str| {
         let mut cmd = smartrob();
-        cmd.arg("explore").arg(world_path("lab_simple")).args(["--max-time", "15", "--quiet"]);
+        cmd.arg("explore").arg(world_path("lab_simple")).args(["--max-time", "15", "--quiet"]).args(flags);
         // 1: the 15 s run ends before its chains close.
-        map_json(cmd, &dir.join(name), flag, &[0, 1])
+        map_json(cmd, &dir.join(name), None, &[0, 1])
     };
-    let plain = map(None, "plain");
-    let modelled = map(Some("--incidence-model"), "modelled");
-    assert_ne!(plain, modelled, "the extractor's incidence model weighs grazing readings less");
-    assert_eq!(plain, map(None, "again"), "without it the run is the default one");
+    let default = map(&[], "default");
+    assert_eq!(default, map(&["--incidence-model", "on"], "on"), "lms200 has the incidence effect: modelled");
+    assert_eq!(default, map(&["--incidence-model"], "bare"), "the bare flag is on");
+    let off = map(&["--incidence-model", "off"], "off");
+    assert_ne!(default, off, "the extractor's incidence model weighs grazing readings less");
+    let ideal = map(&["--realism", "ideal"], "ideal");
+    assert_eq!(ideal, map(&["--realism", "ideal", "--incidence-model", "off"], "ideal-off"), "ideal: not modelled");
+    let bad =
+        smartrob().arg("explore").arg(world_path("lab_simple")).args(["--incidence-model", "maybe"]).output().unwrap();
+    assert_eq!(bad.status.code(), Some(2), "{}", stderr_of(&bad));
+    assert!(stderr_of(&bad).contains("expected on or off, got `maybe`"), "{}", stderr_of(&bad));
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

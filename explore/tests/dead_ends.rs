@@ -6,6 +6,10 @@
 //! open gets a second pass with the wall on the other side. The default sensor (`lms200`), full
 //! EKF, seed 1. And ends that no scan has come near (the corner of a hall beyond the scanner's
 //! range), and a robot wedged on the spot that used to end the run.
+//!
+//! Each situation was found without the extractor's incidence model, the default until it
+//! became the compensation's under `lms200`, and is run as found (`incidence_model:
+//! Some(false)`): with the model the robot takes other paths, and in mixed 250 never gets wedged.
 
 use smartrob_explore::{run_exploration, EndReason, RunConfig, RunResult};
 use smartrob_sim::generate::{generate_world, GenerateConfig, WorldKind};
@@ -13,7 +17,7 @@ use smartrob_slam::filter::FilterKind;
 
 fn run(world_seed: u64) -> RunResult {
     let (_, world) = generate_world(&GenerateConfig::new(WorldKind::Mixed, world_seed)).expect("the generator works");
-    let config = RunConfig::new(1, FilterKind::Full);
+    let config = RunConfig { incidence_model: Some(false), ..RunConfig::new(1, FilterKind::Full) };
     run_exploration(&world, &config, &mut |_, _| {}).expect("the run works")
 }
 

@@ -113,6 +113,10 @@ pub struct RunConfig {
     /// frame's time and the odometry's random-error covariance as complete (the naive filter of
     /// the consistency study). No effect under the `ideal` preset.
     pub compensate: bool,
+    /// The extractor's incidence model ([`SensorCompensation::incidence_spot`]): `None` (the
+    /// default) as the compensation has it, on where the simulated laser's noise grows towards
+    /// grazing incidence; `Some(true)` always, `Some(false)` never (`--incidence-model on|off`).
+    pub incidence_model: Option<bool>,
 }
 
 /// What the SLAM side of a simulated run knows about the sensors' documented errors, derived
@@ -130,6 +134,10 @@ pub struct SensorCompensation {
     /// σ of the range bias (uniform within ±max: max/√3), added in quadrature to every
     /// extracted line's r: one scanner's walls sit the bias away from the other's.
     pub range_bias_sigma: f64,
+    /// The beam's spot for the extractor's incidence model
+    /// ([`ExtractionConfig::incidence_spot`]), where the laser's noise grows towards grazing
+    /// incidence; `None`: every reading has the nominal σ.
+    pub incidence_spot: Option<BeamSpot>,
     /// Gain of the online calibration of the scanners' range offsets
     /// ([`crate::pipeline::calibration`]; 0: none), where a range bias is documented.
     pub range_offset_gain: f64,
@@ -137,14 +145,21 @@ pub struct SensorCompensation {
 
 impl SensorCompensation {
     /// No compensation: what an ideal sensor needs.
-    pub const NONE: SensorCompensation =
-        SensorCompensation { scan_delay: 0.0, odometry_noise: None, range_bias_sigma: 0.0, range_offset_gain: 0.0 };
+    pub const NONE: SensorCompensation = SensorCompensation {
+        scan_delay: 0.0,
+        odometry_noise: None,
+        range_bias_sigma: 0.0,
+        incidence_spot: None,
+        range_offset_gain: 0.0,
+    };
 
     /// The compensation for a simulator configuration: the scan delay from the laser's latency
     /// and sweep; for the odometry, `E_d` at its bound gives a heading error of
     /// `max_ed/b` rad per metre driven (the wheels' travel differs by `max_ed`), `E_b` at its
     /// bound `max_eb` rad per radian turned, and slip `2·per_accel` of the travel (a wheel
-    /// accelerating at the drive's limit); the σ of each is taken at that bound.
+    /// accelerating at the drive's limit); the σ of each is taken at that bound. Where the laser's
+    /// noise grows towards grazing incidence, the extractor weighs each reading by its spot
+    /// there ([`incidence_spot`]).
     #[must_use]
     pub fn from_sim(sim: &SimConfig) -> SensorCompensation {
         let laser = &sim.laser;
@@ -161,7 +176,8 @@ impl SensorCompensation {
         });
         let range_bias_sigma = laser.range_bias.map_or(0.0, |b| b.max / 3f64.sqrt());
         let range_offset_gain = if laser.range_bias.is_some() { RANGE_OFFSET_GAIN } else { 0.0 };
-        SensorCompensation { scan_delay, odometry_noise, range_bias_sigma, range_offset_gain }
+        let incidence_spot = laser.incidence.map(|_| incidence_spot(laser));
+        SensorCompensation { scan_delay, odometry_noise, range_bias_sigma, incidence_spot, range_offset_gain }
     }
 
     /// The `PARAM`s a recorded log carries so that its replay compensates as the online run did
@@ -181,6 +197,9 @@ impl SensorCompensation {
         }
         if self.range_offset_gain != 0.0 {
             params.push((PARAM_RANGE_OFFSET_GAIN, format!("{:?}", self.range_offset_gain)));
+        }
+        if let Some(spot) = self.incidence_spot {
+            params.push((PARAM_INCIDENCE_SPOT, format!("{:?},{:?}", spot.exit_diameter, spot.divergence)));
         }
         params
     }
@@ -208,6 +227,16 @@ impl SensorCompensation {
         if let Some(v) = params.get(PARAM_RANGE_OFFSET_GAIN) {
             c.range_offset_gain = number(PARAM_RANGE_OFFSET_GAIN, v)?;
         }
+        if let Some(v) = params.get(PARAM_INCIDENCE_SPOT) {
+            let parts: Vec<&str> = v.split(',').collect();
+            let [d, div] = parts[..] else {
+                return Err(format!("PARAM {PARAM_INCIDENCE_SPOT} `{v}` is not two comma-separated numbers"));
+            };
+            c.incidence_spot = Some(BeamSpot {
+                exit_diameter: number(PARAM_INCIDENCE_SPOT, d)?,
+                divergence: number(PARAM_INCIDENCE_SPOT, div)?,
+            });
+        }
         if let Some(v) = params.get(PARAM_ODOMETRY_NOISE) {
             let parts: Vec<&str> = v.split(',').collect();
             let [a, b, t] = parts[..] else {
@@ -223,11 +252,13 @@ impl SensorCompensation {
         Ok(c)
     }
 
-    /// The pipeline of a simulated run (or of its recorded log's replay) with this compensation.
+    /// The pipeline of a simulated run (or of its recorded log's replay) with this compensation
+    /// (an extraction that has its own incidence model keeps it).
     #[must_use]
     pub fn pipeline(&self, extraction: ExtractionConfig, slam: SlamConfig, keep_scan_points: bool) -> PipelineConfig {
+        let incidence_spot = extraction.incidence_spot.or(self.incidence_spot);
         PipelineConfig {
-            extraction,
+            extraction: ExtractionConfig { incidence_spot, ..extraction },
             slam,
             spacing: UpdateSpacing::EveryFrame,
             conditioning: (self.range_bias_sigma > 0.0)
@@ -253,6 +284,8 @@ const PARAM_SCAN_DELAY: &str = "smartrob_scan_delay";
 const PARAM_ODOMETRY_NOISE: &str = "smartrob_odometry_noise";
 /// `PARAM` of a recorded log: [`SensorCompensation::range_bias_sigma`].
 const PARAM_RANGE_BIAS_SIGMA: &str = "smartrob_range_bias_sigma";
+/// `PARAM` of a recorded log: [`SensorCompensation::incidence_spot`] (exit diameter, divergence).
+const PARAM_INCIDENCE_SPOT: &str = "smartrob_incidence_spot";
 /// `PARAM` of a recorded log: [`SensorCompensation::range_offset_gain`].
 const PARAM_RANGE_OFFSET_GAIN: &str = "smartrob_range_offset_gain";
 
@@ -296,6 +329,7 @@ impl RunConfig {
             steps: None,
             snapshot_every: DEFAULT_SNAPSHOT_EVERY,
             compensate: true,
+            incidence_model: None,
         }
     }
 }
@@ -329,6 +363,8 @@ impl RunConfig {
             "extraction": format!("{:?}", self.extraction),
             "slam": format!("{:?}", self.slam),
             "explorer": format!("{:?}", self.explorer),
+            "compensate": self.compensate,
+            "incidence_model": self.incidence_model,
         })
     }
 }
@@ -353,8 +389,13 @@ pub fn run_exploration(
     let world_to_map = map_to_world.inverse();
     let wheel_separation = sim.config().robot.wheel_separation;
     let truth = ground_truth(world);
-    let compensation =
+    let mut compensation =
         if config.compensate { SensorCompensation::from_sim(&config.sim) } else { SensorCompensation::NONE };
+    match config.incidence_model {
+        Some(true) => compensation.incidence_spot = Some(incidence_spot(&config.sim.laser)),
+        Some(false) => compensation.incidence_spot = None,
+        None => {}
+    }
     let mut recorder = match &config.record {
         Some(path) => {
             let record_error = |source| RunError::Record { path: path.clone(), source };
@@ -506,5 +547,32 @@ mod tests {
         }
         assert_eq!(TimeLimit::Auto.to_string(), "auto");
         assert_eq!(TimeLimit::Seconds(12.5).to_string(), "12.5");
+    }
+
+    /// The incidence model follows the laser's incidence effect, travels in a recorded log's
+    /// `PARAM`s with the rest of the compensation, and a malformed value names its parameter.
+    #[test]
+    fn the_incidence_model_follows_the_lasers_effect_and_round_trips_through_params() {
+        use super::{incidence_spot, SensorCompensation, PARAM_INCIDENCE_SPOT};
+        use smartrob_sim::{Effect, Realism, SimConfig, Switch};
+        let lms200 = SimConfig::preset(Realism::Lms200);
+        let c = SensorCompensation::from_sim(&lms200);
+        assert_eq!(c.incidence_spot, Some(incidence_spot(&lms200.laser)));
+        let without = SensorCompensation::from_sim(&lms200.with_effect(Effect::Incidence, Switch::Off));
+        assert_eq!(without.incidence_spot, None);
+        assert_eq!(SensorCompensation::from_sim(&SimConfig::preset(Realism::Ideal)).incidence_spot, None);
+
+        let params: std::collections::BTreeMap<String, String> =
+            c.to_params().into_iter().map(|(k, v)| (k.to_string(), v)).collect();
+        assert!(params.contains_key(PARAM_INCIDENCE_SPOT), "{params:?}");
+        assert_eq!(SensorCompensation::from_params(&params), Ok(c));
+
+        let mut bad = params.clone();
+        bad.insert(PARAM_INCIDENCE_SPOT.to_string(), "0.01".to_string());
+        let err = SensorCompensation::from_params(&bad).expect_err("one number");
+        assert!(err.contains(PARAM_INCIDENCE_SPOT) && err.contains("two comma-separated"), "{err}");
+        bad.insert(PARAM_INCIDENCE_SPOT.to_string(), "0.01,-1".to_string());
+        let err = SensorCompensation::from_params(&bad).expect_err("negative");
+        assert!(err.contains(PARAM_INCIDENCE_SPOT) && err.contains("-1"), "{err}");
     }
 }
