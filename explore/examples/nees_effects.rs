@@ -11,6 +11,11 @@
 //! With the compensation and the range-offset calibration (`-- 2 lab_simple two_rooms`): lms200
 //! 39.2 % inside, mean NEES 16.4; only range bias 15.4, only incidence 11.7, only sweep 7.5, only
 //! latency 4.2, ideal 3.7.
+//!
+//! With the extractor's incidence model in the compensation (17 Dec 2026, same arguments):
+//! lms200 79.3 % inside, mean NEES 6.5; all but range bias 94.3 %, 3.7; only incidence 97.4 %,
+//! 2.9; only range bias 38.7 %, 15.5; ideal 96.2 %, 3.4. The range bias common to both scanners
+//! is the main cause left.
 //! Arguments: `[SEEDS] [WORLD…]` (seeds 1–SEEDS).
 
 use smartrob_explore::{run_exploration, RunConfig};
