@@ -16,8 +16,11 @@ use smartrob_sim::generate::{generate_world, GenerateConfig, WorldKind};
 use smartrob_slam::filter::FilterKind;
 
 fn run(world_seed: u64) -> RunResult {
+    run_with(world_seed, RunConfig { incidence_model: Some(false), ..RunConfig::new(1, FilterKind::Full) })
+}
+
+fn run_with(world_seed: u64, config: RunConfig) -> RunResult {
     let (_, world) = generate_world(&GenerateConfig::new(WorldKind::Mixed, world_seed)).expect("the generator works");
-    let config = RunConfig { incidence_model: Some(false), ..RunConfig::new(1, FilterKind::Full) };
     run_exploration(&world, &config, &mut |_, _| {}).expect("the run works")
 }
 
@@ -83,4 +86,17 @@ fn a_robot_wedged_on_the_spot_gets_out_and_closes_every_chain_mixed_250() {
     let r = run(250);
     assert!(r.explorer.stuck_recoveries >= 1, "the robot was never stuck: the test no longer tests this");
     check_run(250, &r);
+}
+
+/// A travel to the tips of a thin wall's 1.3 m door, inside a room the robot had left, was
+/// stopped each time at the same 0.9 m door into that room (the body does not clear its jamb
+/// off-centre) and the robot followed the wall from there round the wrong contour: both tips were
+/// set aside and the run ended `no_reachable_open_ends` (recall 0.958, at 0745eb5, the default
+/// sensor with the extractor's incidence model). Now the travel backs away and plans again with
+/// a wider clearance, through the room's 1.55 m door. Found on mixed 201–400.
+#[test]
+fn a_travel_stopped_at_a_door_the_body_does_not_clear_takes_a_wider_way_in_mixed_258() {
+    let r = run_with(258, RunConfig::new(1, FilterKind::Full));
+    assert!(r.explorer.travel_replans >= 1, "no travel was planned again: the test no longer tests this");
+    check_run(258, &r);
 }

@@ -205,6 +205,15 @@ pub struct ExplorerConfig {
     pub travel_turn_clearance: f64,
     /// Travel: a path not done in this long is given up, s (default 120).
     pub travel_timeout: f64,
+    /// Travel: blocked by a known obstacle with the path's end still farther than
+    /// `replan_min_distance`, the robot plans again with a wider least clearance, up to this
+    /// many times per travel (default 2; 0: it follows the obstacle at once) ...
+    pub travel_replans: usize,
+    /// ... (m, default 1.5) ...
+    pub replan_min_distance: f64,
+    /// ... each time wider by this, m (default 0.1: a door little wider than the body that
+    /// stopped it, 0.9 m for the SmartROB-2, is closed to the new path; a wider way in is taken).
+    pub replan_clearance_step: f64,
     /// Something new in the way: wait this long for it to clear before going around, s
     /// (default 4).
     pub block_wait: f64,
@@ -314,6 +323,9 @@ impl Default for ExplorerConfig {
             travel_align_angle: 0.2,
             travel_turn_clearance: 0.5,
             travel_timeout: 120.0,
+            travel_replans: 2,
+            replan_min_distance: 1.5,
+            replan_clearance_step: 0.1,
             block_wait: 4.0,
             settle_time: 3.0,
             settle_observations: 5,
@@ -365,8 +377,9 @@ enum Mode {
     /// every 0.2 m with the distance travelled when it was passed).
     /// `target` is the open end that the robot travelled to before joining, if any.
     Follow { joined: Point2<f64>, travelled: f64, trail: Vec<(Point2<f64>, f64)>, target: Option<Point2<f64>> },
-    /// Drive along a planned path to an open end.
-    Travel { path: Vec<Point2<f64>>, next: usize, target: Point2<f64>, started: f64 },
+    /// Drive along a planned path to an open end; `replans` counts the paths planned again after
+    /// a known obstacle blocked this travel (each with a wider least clearance).
+    Travel { path: Vec<Point2<f64>>, next: usize, target: Point2<f64>, started: f64, replans: usize },
     /// Back off after a bump, then resume.
     /// `direction` is -1 to reverse, +1 to drive forward (contact behind).
     Backoff { until: f64, turn_until: f64, direction: f64, resume: Box<Mode> },
@@ -401,6 +414,9 @@ pub struct ExplorerStats {
     pub bumps: usize,
     /// Times the robot got out of being stuck ([`ExplorerConfig::stuck_recoveries`]).
     pub stuck_recoveries: usize,
+    /// Travels planned again with a wider clearance after a known obstacle blocked them
+    /// ([`ExplorerConfig::travel_replans`]).
+    pub travel_replans: usize,
     /// Open ends set aside as unreachable.
     pub blacklisted: Vec<Blacklisted>,
 }
@@ -692,7 +708,7 @@ impl Explorer {
                 }
                 self.follow(time, scan)
             }
-            Mode::Travel { path, next, target, started } => {
+            Mode::Travel { path, next, target, started, replans } => {
                 let target = *target;
                 let join = |here: Point2<f64>| Mode::Follow {
                     joined: here,
@@ -728,7 +744,34 @@ impl Explorer {
                         let omega = (c.travel_heading_gain * heading_error).clamp(-c.max_turn_rate, c.max_turn_rate);
                         return Twist { v: 0.0, omega };
                     }
-                    // A known obstacle in the way: follow it from here.
+                    // A known obstacle in the way. Far from the path's end, plan again with more
+                    // clearance (a door the body does not clear off-centre, where a wider way in
+                    // exists); else follow it from here.
+                    let end_of_path = path.last().copied().unwrap_or(goal);
+                    if *replans < c.travel_replans && (end_of_path - here).norm() > c.replan_min_distance {
+                        let (started, replans) = (*started, *replans + 1);
+                        // The end as the map has it now (its estimate moves a little each step).
+                        let end = open_ends(map.chains_with(&self.sides))
+                            .filter(|e| (e.point - target).norm() < c.set_aside_radius)
+                            .min_by(|a, b| (a.point - target).norm().total_cmp(&(b.point - target).norm()))
+                            .copied();
+                        // The side to follow at the end stays this travel's (a second pass's).
+                        let side = self.side;
+                        if let Some(end) = end {
+                            if self.travel_with(started, here, map, &end, replans) {
+                                self.stats.travel_replans += 1;
+                                self.side = side;
+                                // Back away from what blocked it first: the new path may start
+                                // the other way, and the robot cannot turn on the spot this close.
+                                if scan.rear_clearance > c.stop_distance {
+                                    let resume = Box::new(std::mem::replace(&mut self.mode, Mode::FindWall));
+                                    let until = time + c.backoff_time;
+                                    self.mode = Mode::Backoff { until, turn_until: until, direction: -1.0, resume };
+                                }
+                                return Twist::default();
+                            }
+                        }
+                    }
                     self.mode = join(here);
                     return self.follow(time, scan);
                 }
@@ -946,8 +989,22 @@ impl Explorer {
     /// Plans a path to `end` and travels along it (true), or leaves the mode alone (false: no
     /// path on the known grid). The wall is kept on [`ExplorerConfig::side`] at the end.
     fn travel_to(&mut self, time: f64, here: Point2<f64>, map: &MapSnapshot, end: &OpenEnd) -> bool {
+        self.travel_with(time, here, map, end, 0)
+    }
+
+    /// As [`Explorer::travel_to`], the travel counting as started at `started` and planned for
+    /// the `replans`-th time: the least clearance wider by `replans` ×
+    /// [`ExplorerConfig::replan_clearance_step`].
+    fn travel_with(
+        &mut self,
+        started: f64,
+        here: Point2<f64>,
+        map: &MapSnapshot,
+        end: &OpenEnd,
+        replans: usize,
+    ) -> bool {
         let c = self.config;
-        let min_clearance = self.body.half_width + c.min_clearance_margin;
+        let min_clearance = self.body.half_width + c.min_clearance_margin + c.replan_clearance_step * replans as f64;
         // Stand beyond the open end, on the free side, where the unseen continuation of the
         // wall will come into view; at a thin-wall tip seen from one side, first beside the
         // tip on the unseen side (from the door's middle, beyond the end, the tip's far side
@@ -970,7 +1027,7 @@ impl Explorer {
         let Some(path) = path else { return false };
         self.stats.paths_planned += 1;
         self.side = c.side;
-        self.mode = Mode::Travel { path, next: 0, target: end.point, started: time };
+        self.mode = Mode::Travel { path, next: 0, target: end.point, started, replans };
         true
     }
 
