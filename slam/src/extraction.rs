@@ -135,11 +135,10 @@ pub struct ExtractionConfig {
     /// fitted again with those weights and its covariance propagated from them. Without it, the
     /// (α, r) of walls seen at grazing incidence are overconfident wherever the sensor behaves
     /// like that: with the simulated LMS200's `incidence` effect alone, 11–47 % of a lab_complex
-    /// run's steps lie inside the pose's NEES bounds, 94–98 % with the spot. Off in every run
-    /// kind for now: with the LMS200's spot in simulated runs the full EKF's share inside its
-    /// NEES bounds roughly doubled under `lms200` and big_hall's ATE passed 0.05 m in 4 of 20
-    /// seeds instead of 8, but fewer generated floors met their floors (held-out mixed
-    /// 201–400: 116 of 200 against 119; 10 runs `stuck` against 3), for reasons not yet found.
+    /// run's steps lie inside the pose's NEES bounds, 94–98 % with the spot. A simulated run
+    /// sets it where its laser has the incidence effect (`SensorCompensation` in
+    /// `smartrob-explore`: the median share of steps inside the bounds on generated worlds goes
+    /// from about 0.4 to 0.6); real-log runs leave it off.
     pub incidence_spot: Option<BeamSpot>,
     /// End points that `trim_sigma` rejects are trimmed even where fewer than `min_points` are
     /// left, and the piece is then dropped (`false`: a piece is trimmed down to `min_points`
