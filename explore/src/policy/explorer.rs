@@ -764,9 +764,7 @@ impl Explorer {
                                 // Back away from what blocked it first: the new path may start
                                 // the other way, and the robot cannot turn on the spot this close.
                                 if scan.rear_clearance > c.stop_distance {
-                                    let resume = Box::new(std::mem::replace(&mut self.mode, Mode::FindWall));
-                                    let until = time + c.backoff_time;
-                                    self.mode = Mode::Backoff { until, turn_until: until, direction: -1.0, resume };
+                                    self.back_away(time, -1.0);
                                 }
                                 return Twist::default();
                             }
@@ -950,10 +948,16 @@ impl Explorer {
         }
         let scan = ScanView::new(&self.points_for_control, &c, self.side, self.body);
         let direction = if scan.rear_clearance < scan.front_clearance { 1.0 } else { -1.0 };
-        let resume = Box::new(std::mem::replace(&mut self.mode, Mode::FindWall));
-        self.mode =
-            Mode::Backoff { until: time + c.backoff_time, turn_until: time + c.backoff_time, direction, resume };
+        self.back_away(time, direction);
         Twist::default()
+    }
+
+    /// Drives straight (`direction` −1: in reverse) for [`ExplorerConfig::backoff_time`], without
+    /// the turn after a bump, then resumes the current mode.
+    fn back_away(&mut self, time: f64, direction: f64) {
+        let until = time + self.config.backoff_time;
+        let resume = Box::new(std::mem::replace(&mut self.mode, Mode::FindWall));
+        self.mode = Mode::Backoff { until, turn_until: until, direction, resume };
     }
 
     /// After a contour closed (or a travel failed): go to the nearest reachable open end, or end.
