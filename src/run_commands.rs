@@ -9,7 +9,7 @@ use smartrob_explore::evaluation::relations::read_tum;
 use smartrob_explore::output::steps::STEPS_FILE;
 use smartrob_explore::output::{parse_covariances, write_atomic, MapFile};
 use smartrob_explore::pipeline::batch::{jsonl, markdown_table, merge_rows, read_jsonl, run_batch, BatchRow, Shard};
-use smartrob_explore::pipeline::logrun::{run_log, LogRunConfig};
+use smartrob_explore::pipeline::logrun::{run_log, LogRunConfig, LOG_SCAN_MATCHING};
 use smartrob_explore::pipeline::record::{ground_truth, verdict};
 use smartrob_explore::{run_exploration, EndReason, RunConfig, RunResult, TimeLimit};
 use smartrob_sim::generate::{generate_world, GenerateConfig, WorldKind};
@@ -17,6 +17,7 @@ use smartrob_sim::{Effect, Realism, SimConfig, Switch, World};
 use smartrob_slam::extraction::ExtractionConfig;
 use smartrob_slam::filter::{FilterKind, ParticleConfig, SlamConfig};
 use smartrob_slam::log::LogOptions;
+use smartrob_slam::scanmatch::ScanMatchConfig;
 use smartrob_slam::{OdometryNoiseModel, Pose2};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -261,6 +262,17 @@ pub struct SlamArgs {
     /// runs do (`ExtractionConfig::trim_below_min_points`; off for logs: README, "Real laser logs").
     #[arg(long)]
     trim_below_min_points: bool,
+    /// Match each scan against the last update's scan (point-to-line ICP fused with the
+    /// odometry) for the prediction's motion and the poses between updates; off by default
+    /// (README, "Scan matching").
+    #[arg(long)]
+    scan_matching: bool,
+    /// With --scan-matching: the σ of one point-to-line residual, metres.
+    #[arg(long, default_value_t = LOG_SCAN_MATCHING.point_sigma, requires = "scan_matching")]
+    scan_match_sigma: f64,
+    /// With --scan-matching: the radius within which a point finds its partner, metres.
+    #[arg(long, default_value_t = LOG_SCAN_MATCHING.max_distance, requires = "scan_matching")]
+    scan_match_radius: f64,
     #[command(flatten)]
     particles: ParticleArgs,
     /// Seed of the particle filter's sampling and resampling (the EKFs draw nothing).
@@ -525,6 +537,8 @@ pub fn slam(args: &SlamArgs) -> Result<ExitCode> {
         ("--odom-sigma-per-metre", args.odom_sigma_per_metre),
         ("--odom-sigma-turn-per-metre", args.odom_sigma_turn_per_metre),
         ("--odom-sigma-per-radian", args.odom_sigma_per_radian),
+        ("--scan-match-sigma", args.scan_match_sigma),
+        ("--scan-match-radius", args.scan_match_radius),
     ] {
         if !(value.is_finite() && value > 0.0) {
             bail!("{flag} must be a positive number, got {value}");
@@ -559,6 +573,11 @@ pub fn slam(args: &SlamArgs) -> Result<ExitCode> {
         extraction: ExtractionConfig { trim_below_min_points: args.trim_below_min_points, ..defaults.extraction },
         max_scans: args.max_scans,
         steps: args.steps.then(|| out.join(STEPS_FILE)),
+        scan_matching: args.scan_matching.then_some(ScanMatchConfig {
+            point_sigma: args.scan_match_sigma,
+            max_distance: args.scan_match_radius,
+            ..LOG_SCAN_MATCHING
+        }),
         ..defaults
     };
     let bar = progress_bar(
@@ -576,6 +595,11 @@ pub fn slam(args: &SlamArgs) -> Result<ExitCode> {
     if let Some(steps) = &config.steps {
         files.push(steps.clone());
     }
+    let matched = run.updates.iter().filter(|u| u.scan_matched).count();
+    let matched = match config.scan_matching {
+        Some(_) => format!(", {matched} predicted by scan matching"),
+        None => String::new(),
+    };
     let skipped = match &run.source {
         smartrob_explore::Source::Log { skipped_lines, .. } if *skipped_lines > 0 => {
             format!(", {skipped_lines} malformed lines skipped")
@@ -583,7 +607,7 @@ pub fn slam(args: &SlamArgs) -> Result<ExitCode> {
         _ => String::new(),
     };
     say!(
-        "{}: {} over {} scans in {:.1} s ({:.0} scans/s, {} filter updates): {} lines{skipped}",
+        "{}: {} over {} scans in {:.1} s ({:.0} scans/s, {} filter updates{matched}): {} lines{skipped}",
         args.log.display(),
         filter_words(filter),
         run.frames,

@@ -404,3 +404,43 @@ fn slam_takes_the_trim_below_the_point_minimum_and_it_changes_the_map() {
     assert_eq!(plain, map(None, "again"), "without it the run is the default one");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn slam_takes_scan_matching_and_says_how_many_updates_it_predicted() {
+    let log = repo().join("../shared/data/intel/intel.clf.gz");
+    if !log.is_file() {
+        eprintln!("skipped: {} is absent", log.display());
+        return;
+    }
+    let dir = temp_dir("scan-matching");
+    let run = |flag: Option<&str>, name: &str| {
+        let mut cmd = smartrob();
+        cmd.arg("slam").arg(&log).args(["--max-scans", "1000", "--quiet", "--out"]).arg(dir.join(name));
+        cmd.args(flag.into_iter().flat_map(str::split_whitespace));
+        let out = cmd.output().unwrap();
+        assert!(out.status.success(), "{}", stderr_of(&out));
+        (
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+            std::fs::read_to_string(dir.join(name).join("map.json")).unwrap(),
+        )
+    };
+    let (said, plain) = run(None, "plain");
+    assert!(!said.contains("scan matching"), "{said}");
+    let (said, matched) = run(Some("--scan-matching"), "matched");
+    let predicted: usize = said
+        .split_once(" predicted by scan matching")
+        .and_then(|(before, _)| before.rsplit(' ').next()?.parse().ok())
+        .unwrap_or_else(|| panic!("the count is said: {said}"));
+    assert!(predicted > 100, "most updates have a reference scan to match: {said}");
+    assert_ne!(plain, matched, "the predictions differ, and so does the map");
+    let (_, loose) = run(Some("--scan-matching --scan-match-sigma 2"), "loose");
+    assert_ne!(loose, matched, "the residual σ weighs the scan against the odometry");
+    for bad in [["--scan-match-sigma", "0"], ["--scan-match-radius", "NaN"]] {
+        let out = smartrob().arg("slam").arg(&log).arg("--scan-matching").args(bad).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{}", stderr_of(&out));
+        assert!(stderr_of(&out).contains(&format!("{} must be a positive number", bad[0])), "{}", stderr_of(&out));
+    }
+    let out = smartrob().arg("slam").arg(&log).args(["--scan-match-sigma", "0.2"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2), "needs --scan-matching: {}", stderr_of(&out));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

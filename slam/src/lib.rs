@@ -19,6 +19,7 @@ pub mod geometry;
 pub mod log;
 pub mod map;
 mod particle;
+pub mod scanmatch;
 pub mod sensor;
 
 pub use features::{Corner, Extraction, LineObservation};

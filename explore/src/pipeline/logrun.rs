@@ -19,6 +19,7 @@ use crate::pipeline::run::{SensorCompensation, DEFAULT_SNAPSHOT_EVERY};
 use smartrob_slam::extraction::ExtractionConfig;
 use smartrob_slam::filter::{FilterKind, GatingConfig, MergeConfig, NewLineConfig, RecoveryConfig, SlamConfig};
 use smartrob_slam::log::{open_log, LogError, LogOptions};
+use smartrob_slam::scanmatch::ScanMatchConfig;
 use smartrob_slam::{OdometryNoiseModel, Pose2};
 use std::path::{Path, PathBuf};
 
@@ -62,9 +63,31 @@ pub struct LogRunConfig {
     /// as much (scans 1400–1434: odometry +0.41 to +0.56 m, true −0.40 to −0.53 m per four
     /// scans). Logs whose tv is 0 throughout (Intel, ACES) are unchanged. Default on.
     pub odometry_sign_from_velocity: bool,
+    /// Scan matching against the last update's scan: the prediction's motion at an update
+    /// (fused with the compounded odometry) and the poses of the scans in between
+    /// ([`PipelineConfig::scan_matching`](crate::pipeline::process::PipelineConfig::scan_matching)).
+    /// Off by default: on the tuning logs it moves the relation error both ways, with no
+    /// setting better on both (README, "Scan matching"); `slam --scan-matching` turns
+    /// [`LOG_SCAN_MATCHING`] on.
+    pub scan_matching: Option<ScanMatchConfig>,
     /// Where to write the per-step record (`steps.jsonl.gz`), if anywhere.
     pub steps: Option<PathBuf>,
 }
+
+/// The scan matcher of `slam --scan-matching`: [`ScanMatchConfig::default`] with each point's
+/// residual σ at 0.4 m, so that a scan's 180–360 correlated residuals weigh about as much as
+/// the odometry over 0.25 m (at the default's 0.05 m the match alone decides and the filter's
+/// gates tighten around it). Of σ ∈ {0.1, 0.2, 0.3, 0.4, 0.6, 0.8} × search radius
+/// ∈ {0.2, 0.3, 0.5} m on the tuning logs, the one whose worse log is farthest below its floor
+/// (Intel < 0.220 m, ACES < 0.173 m: 0.180 and 0.153 m).
+pub const LOG_SCAN_MATCHING: ScanMatchConfig = ScanMatchConfig {
+    max_distance: 0.3,
+    point_sigma: 0.4,
+    iterations: 20,
+    min_matches: 30,
+    prior_gate: 16.27,
+    normal_radius: 0.25,
+};
 
 /// Mean tv below minus this (m/s) means the robot was backing up (see
 /// [`LogRunConfig::odometry_sign_from_velocity`]).
@@ -134,6 +157,7 @@ impl Default for LogRunConfig {
             odometry_latency: 0.0,
             odometry_calibration_gain: 0.1,
             odometry_sign_from_velocity: true,
+            scan_matching: None,
             steps: None,
         }
     }
@@ -216,6 +240,7 @@ impl LogRunConfig {
                 extra_odometry_noise: None,
                 range_calibration: None,
                 keep_scan_points: true,
+                scan_matching: self.scan_matching,
             }
         }
     }
@@ -449,6 +474,43 @@ mod tests {
         let off = LogRunConfig { odometry_sign_from_velocity: false, ..LogRunConfig::default() };
         let (_, last) = run_log(&path, &off, &mut |_| {}).unwrap().trajectory.last().copied().unwrap();
         assert!((last.x - 0.05 * 29.0).abs() < 1e-3, "option off: x {} m, expected +1.45 m", last.x);
+    }
+
+    /// The odometry's heading jitters by 0.01 rad from scan to scan while the robot drives
+    /// straight down the corridor: with scan matching the poses between updates follow the
+    /// walls, without it the jitter.
+    #[test]
+    fn scan_matching_takes_the_poses_between_updates_from_the_walls() {
+        let jitter = |k: usize| Pose2::new(0.05 * k as f64, 0.0, if k % 2 == 1 { 0.01 } else { 0.0 });
+        let path = corridor_log("jitter.clf", 41, &straight, &jitter);
+        let worst_heading = |run: &LogRun| run.trajectory.iter().map(|(_, p)| p.phi.abs()).fold(0.0, f64::max);
+        let plain = run_log(&path, &LogRunConfig::default(), &mut |_| {}).unwrap();
+        assert!(plain.updates.iter().all(|u| !u.scan_matched));
+        assert!(worst_heading(&plain) > 0.009, "the jitter shows: {}", worst_heading(&plain));
+        let config = LogRunConfig { scan_matching: Some(LOG_SCAN_MATCHING), ..LogRunConfig::default() };
+        let matched = run_log(&path, &config, &mut |_| {}).unwrap();
+        assert_eq!(matched.trajectory.len(), 41);
+        // Every update after the first has a reference scan to match.
+        assert!(matched.updates.iter().skip(1).all(|u| u.scan_matched), "{:?}", matched.updates);
+        // The log matcher weighs a scan about as much as the odometry: the jitter shrinks.
+        let mean_heading = |run: &LogRun| run.trajectory.iter().map(|(_, p)| p.phi.abs()).sum::<f64>() / 41.0;
+        assert!(
+            mean_heading(&matched) < 0.7 * mean_heading(&plain),
+            "{} against {}",
+            mean_heading(&matched),
+            mean_heading(&plain)
+        );
+        // With the scan matcher's own default σ (5 cm) the walls decide.
+        let tight = LogRunConfig { scan_matching: Some(ScanMatchConfig::default()), ..LogRunConfig::default() };
+        let walls = run_log(&path, &tight, &mut |_| {}).unwrap();
+        assert!(worst_heading(&walls) < 0.003, "the walls decide: {}", worst_heading(&walls));
+        // Along the corridor the walls say nothing: the odometry's 5 cm per scan is kept.
+        for (k, (_, pose)) in walls.trajectory.iter().enumerate() {
+            assert!((pose.x - 0.05 * k as f64).abs() < 0.01 && pose.y.abs() < 0.01, "scan {k}: {pose:?}");
+        }
+        // Same bits on a second run.
+        let again = run_log(&path, &config, &mut |_| {}).unwrap();
+        assert_eq!(format!("{:?}", again.trajectory), format!("{:?}", matched.trajectory));
     }
 
     #[test]

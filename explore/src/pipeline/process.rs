@@ -16,6 +16,7 @@ use nalgebra::{Matrix2, Point2};
 use smartrob_slam::extraction::{ExtractionConfig, Extractor};
 use smartrob_slam::features::Extraction;
 use smartrob_slam::filter::{Slam, SlamConfig, UpdateReport};
+use smartrob_slam::scanmatch::{ReferenceScan, ScanMatchConfig};
 use smartrob_slam::{OdometryIncrement, OdometryNoiseModel, Pose2, SensorFrame};
 use std::path::Path;
 
@@ -70,6 +71,11 @@ pub struct PipelineConfig {
     /// Keep scan points at the estimated poses (every third update, every second point) for the
     /// figure.
     pub keep_scan_points: bool,
+    /// Scan matching against the last update's scan, if any ([`smartrob_slam::scanmatch`]): at
+    /// an update its motion, fused with the odometry's increment, is the prediction's (the
+    /// odometry's where a match is refused); between updates a frame's pose is the last
+    /// estimate ⊕ the matched motion since (with [`UpdateSpacing::Motion`]).
+    pub scan_matching: Option<ScanMatchConfig>,
 }
 
 /// What the frame source knows about a frame besides its sensor data.
@@ -98,6 +104,10 @@ pub struct Pipeline {
     steps: Option<StepRecorder>,
     first_time: Option<f64>,
     last_time: f64,
+    /// The last update's scan, for scan matching.
+    reference: Option<ReferenceScan>,
+    /// The extraction of a frame between updates (scan matching only).
+    between: Extraction,
 }
 
 impl Pipeline {
@@ -151,6 +161,8 @@ impl Pipeline {
             steps,
             first_time: None,
             last_time: 0.0,
+            reference: None,
+            between: Extraction::default(),
         })
     }
 
@@ -243,30 +255,43 @@ impl Pipeline {
             }
         };
         let (pose, covariance) = if due {
-            match self.config.spacing {
-                UpdateSpacing::EveryFrame => {
-                    let covariance = match self.config.extra_odometry_noise {
-                        Some(model) => odo.covariance + model.covariance(delta),
-                        None => odo.covariance,
-                    };
-                    self.slam.predict(&OdometryIncrement { delta, covariance, ..*odo });
-                }
-                UpdateSpacing::Motion { noise, .. } => {
-                    let pending = self.pending.take();
-                    self.slam.predict(&OdometryIncrement {
-                        timestamp: t,
-                        delta: pending.delta,
-                        covariance: noise.covariance(pending.delta),
-                    });
-                }
-            }
-            let predicted = self.slam.pose();
             let corrected = self.calibration.as_ref().map(|c| c.correct(&frame.scans));
             self.extractor.extract_into(corrected.as_ref().unwrap_or(&frame.scans), &mut self.extraction);
             if let Some(c) = self.config.conditioning {
                 condition(&mut self.extraction, c);
             }
+            let mut motion = match self.config.spacing {
+                UpdateSpacing::EveryFrame => {
+                    let covariance = match self.config.extra_odometry_noise {
+                        Some(model) => odo.covariance + model.covariance(delta),
+                        None => odo.covariance,
+                    };
+                    OdometryIncrement { delta, covariance, ..*odo }
+                }
+                UpdateSpacing::Motion { noise, .. } => {
+                    let pending = self.pending.take();
+                    OdometryIncrement {
+                        timestamp: t,
+                        delta: pending.delta,
+                        covariance: noise.covariance(pending.delta),
+                    }
+                }
+            };
+            let mut scan_matched = false;
+            if let (Some(config), Some(reference)) = (&self.config.scan_matching, &self.reference) {
+                if let Some(m) = reference.match_scan(&self.extraction.points, motion.delta, &motion.covariance, config)
+                {
+                    motion.delta = m.delta;
+                    motion.covariance = m.covariance;
+                    scan_matched = true;
+                }
+            }
+            self.slam.predict(&motion);
+            let predicted = self.slam.pose();
             self.report = self.slam.update(&self.extraction);
+            if let Some(config) = &self.config.scan_matching {
+                self.reference = Some(ReferenceScan::new(&self.extraction.points, config));
+            }
             let pose = self.slam.pose();
             if let (Some(calibration), Some(scans)) = (&mut self.calibration, &corrected) {
                 calibration.learn(scans, &self.extraction, &self.report, &self.slam.lines(), pose);
@@ -282,6 +307,7 @@ impl Pipeline {
                 matched: self.report.num_matched(),
                 created: self.report.new_lines.len(),
                 recovered: self.report.recovered,
+                scan_matched,
                 correction,
                 lines: self.slam.num_lines(),
             });
@@ -293,12 +319,21 @@ impl Pipeline {
             }
             (pose, self.slam.pose_covariance())
         } else {
-            // Between updates: the last estimate ⊕ the odometry since.
-            let pending = self.pending.delta;
-            let noise = match self.config.spacing {
+            // Between updates: the last estimate ⊕ the odometry since (or its scan-matched
+            // motion since).
+            let mut pending = self.pending.delta;
+            let mut noise = match self.config.spacing {
                 UpdateSpacing::Motion { noise, .. } => noise.covariance(pending),
                 UpdateSpacing::EveryFrame => nalgebra::Matrix3::zeros(),
             };
+            if let (Some(config), Some(reference)) = (&self.config.scan_matching, &self.reference) {
+                let corrected = self.calibration.as_ref().map(|c| c.correct(&frame.scans));
+                self.extractor.extract_into(corrected.as_ref().unwrap_or(&frame.scans), &mut self.between);
+                if let Some(m) = reference.match_scan(&self.between.points, pending, &noise, config) {
+                    pending = m.delta;
+                    noise = m.covariance;
+                }
+            }
             let base = self.slam.pose();
             let (j1, j2) = base.compose_jacobians(pending);
             let p = self.slam.pose_covariance();

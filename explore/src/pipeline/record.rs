@@ -95,6 +95,9 @@ pub struct UpdateRecord {
     pub created: usize,
     /// Whether the update recovered from an odometry failure.
     pub recovered: bool,
+    /// Whether its motion came from scan matching ([`crate::pipeline::process::PipelineConfig::scan_matching`]).
+    #[serde(skip)]
+    pub scan_matched: bool,
     /// The correction of the update: the predicted pose to the updated one, in the predicted
     /// pose's frame.
     #[serde(skip)]

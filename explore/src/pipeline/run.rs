@@ -267,6 +267,7 @@ impl SensorCompensation {
             extra_odometry_noise: self.odometry_noise,
             range_calibration: (self.range_offset_gain > 0.0).then_some(self.range_offset_gain),
             keep_scan_points,
+            scan_matching: None,
         }
     }
 }
