@@ -93,10 +93,25 @@ fn a_robot_wedged_on_the_spot_gets_out_and_closes_every_chain_mixed_250() {
 /// off-centre) and the robot followed the wall from there round the wrong contour: both tips were
 /// set aside and the run ended `no_reachable_open_ends` (recall 0.958, at 0745eb5, the default
 /// sensor with the extractor's incidence model). Now the travel backs away and plans again with
-/// a wider clearance, through the room's 1.55 m door. Found on mixed 201–400.
+/// a wider clearance, through the room's 1.55 m door. Found on mixed 201–400. Run as found,
+/// without the map's end trim (`DropConfig::end_trim`): with it the robot takes another way
+/// and no travel is stopped there.
 #[test]
 fn a_travel_stopped_at_a_door_the_body_does_not_clear_takes_a_wider_way_in_mixed_258() {
-    let r = run_with(258, RunConfig::new(1, FilterKind::Full));
+    let mut config = RunConfig::new(1, FilterKind::Full);
+    config.slam.drop.end_trim = 0.0;
+    let r = run_with(258, config);
     assert!(r.explorer.travel_replans >= 1, "no travel was planned again: the test no longer tests this");
     check_run(258, &r);
+}
+
+/// A 0.25 m thick wall's face, seen edge-on from afar, was mapped 0.22 m past the wall's end
+/// into the door beside it (readings spaced as widely as the door), so the door looked too
+/// narrow to pass and the faces beyond it stayed unseen: `no_reachable_open_ends`, recall 0.940
+/// at 970dca0. Now the beams that later pass through the door at a fair angle trim the segment
+/// back (`DropConfig::end_trim`, on in simulated runs). Found on mixed 201–400; default config.
+#[test]
+fn a_face_mapped_past_its_wall_into_a_door_is_trimmed_back_in_mixed_283() {
+    let r = run_with(283, RunConfig::new(1, FilterKind::Full));
+    check_run(283, &r);
 }

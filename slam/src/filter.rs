@@ -475,6 +475,7 @@ impl EkfSlam {
         self.record_corner_links(extraction, &report);
         self.merge_touched(&touched, &mut report);
         self.drop_contradicted(extraction, &mut report);
+        self.trim_seen_through_ends(extraction, &report);
         self.report_updated(&before, &mut report);
         report
     }

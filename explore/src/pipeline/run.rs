@@ -303,12 +303,22 @@ pub const RANGE_OFFSET_GAIN: f64 = 0.05;
 /// filter keeps the rule for lines seen once (its per-particle maps lose the trap test's pose
 /// with the wider rule); the real-log defaults ([`LogRunConfig`](super::logrun::LogRunConfig))
 /// were searched with it too.
+///
+/// And the EKFs trim map segments' ends back where beams pass through them
+/// ([`DropConfig::end_trim`](smartrob_slam::filter::DropConfig::end_trim), up to 0.5 m per end
+/// and update): a thin wall or a jamb seen edge-on from afar gives a segment that runs on into
+/// the door beside it, and the door then looks narrower than the robot. Chosen on the tuning runs
+/// (mixed 1–40 × run seeds 1–3: 100 → 102 of 120 meeting every floor) and measured on the four
+/// held-out sets of 200 (1–200: 174 → 175, 201–400: 163 → 174, 401–600: 176 → 173, 601–800:
+/// 170 → 174; `no_reachable_open_ends` 28 → 12 over the 800). Real logs keep it off (not
+/// searched there).
 #[must_use]
 pub fn simulated_slam(filter: FilterKind) -> SlamConfig {
     let mut slam = SlamConfig { filter, ..SlamConfig::default() };
     if filter != FilterKind::Particle {
         slam.drop.max_observations = 4;
         slam.drop.max_observations_repeated = 30;
+        slam.drop.end_trim = 0.5;
     }
     slam
 }

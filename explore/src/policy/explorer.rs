@@ -217,6 +217,10 @@ pub struct ExplorerConfig {
     /// Something new in the way: wait this long for it to clear before going around, s
     /// (default 4).
     pub block_wait: f64,
+    /// Something new that stayed in a travel's way through the wait and fits in a square this
+    /// size (metres; default 0.25: table legs, not a person) is held occupied in the planning
+    /// grid and the travel planned again around it.
+    pub pin_max_size: f64,
     /// Every chain closed while a young line is in the map: stand still at most this long before
     /// ending (or going on), s (default 3; 0 ends at once) ...
     pub settle_time: f64,
@@ -327,6 +331,7 @@ impl Default for ExplorerConfig {
             replan_min_distance: 1.5,
             replan_clearance_step: 0.1,
             block_wait: 4.0,
+            pin_max_size: 0.25,
             settle_time: 3.0,
             settle_observations: 5,
             caution_range: 1.2,
@@ -443,6 +448,9 @@ pub struct Explorer {
     narrow_front: bool,
     /// No new wait before this time (after a wait that did not clear, the robot goes around).
     no_wait_until: f64,
+    /// The new points ahead (map frame) of the last step that found the way blocked by
+    /// something new: pinned in the grid when a travel's wait does not clear.
+    blocking: Vec<Point2<f64>>,
     /// Occupancy grid of the keyframes seen so far, at their estimated poses.
     grid: OccupancyGrid,
     /// Pose of the last scan inserted into the grid.
@@ -471,6 +479,7 @@ impl Explorer {
             points_in_map: Vec::new(),
             points_for_control: Vec::new(),
             no_wait_until: f64::NEG_INFINITY,
+            blocking: Vec::new(),
             turning_away: false,
             turning_since: None,
             narrow_front: false,
@@ -589,6 +598,9 @@ impl Explorer {
             && scan.front_clearance < c.stop_distance + c.travel_block_margin
             && self.new_obstacle_ahead(pose, points_in_robot, c.stop_distance + c.travel_block_margin);
         // Something new near ahead (it may step into the way): slow down.
+        if blocked_by_new {
+            self.blocking = self.new_points_ahead(pose, points_in_robot, c.stop_distance + c.travel_block_margin);
+        }
         let caution = self.new_obstacle_near(pose, points_in_robot);
         self.keep_keyframe(pose, points_in_robot);
         let twist = self.act(time, here, pose, moved, &scan, blocked_by_new, map);
@@ -631,14 +643,40 @@ impl Explorer {
                 if time < *until {
                     return Twist::default();
                 }
-                // It did not clear: go around it, following it as a wall.
+                // It did not clear: it stays. On a travel, something thin (table legs, which the
+                // beams passing beside them keep sweeping free in the grid) is held in the grid
+                // from now on and the travel planned again around it; else, or where no way
+                // around is found, go around it following it as a wall.
                 self.no_wait_until = time + 3.0 * c.block_wait;
-                let target = match resume.as_ref() {
+                let resumed = std::mem::replace(resume.as_mut(), Mode::FindWall);
+                if let Mode::Travel { target, started, replans, .. } = &resumed {
+                    let (target, started, replans) = (*target, *started, *replans);
+                    let blocking = std::mem::take(&mut self.blocking);
+                    if thin(&blocking, c.pin_max_size) {
+                        self.grid.pin_occupied(&blocking);
+                        let end = open_ends(map.chains_with(&self.sides))
+                            .filter(|e| (e.point - target).norm() < c.set_aside_radius)
+                            .min_by(|a, b| (a.point - target).norm().total_cmp(&(b.point - target).norm()))
+                            .copied();
+                        let side = self.side;
+                        if let Some(end) = end {
+                            if self.travel_with(started, here, map, &end, replans) {
+                                self.stats.travel_replans += 1;
+                                self.side = side;
+                                if scan.rear_clearance > c.stop_distance {
+                                    self.back_away(time, -1.0);
+                                }
+                                return Twist::default();
+                            }
+                        }
+                    }
+                }
+                let target = match &resumed {
                     Mode::Travel { target, .. } => Some(*target),
                     Mode::Follow { target, .. } => *target,
                     _ => None,
                 };
-                self.mode = match std::mem::replace(resume.as_mut(), Mode::FindWall) {
+                self.mode = match resumed {
                     follow @ Mode::Follow { .. } => follow,
                     _ => Mode::Follow { joined: here, travelled: 0.0, trail: vec![(here, 0.0)], target },
                 };
@@ -874,6 +912,18 @@ impl Explorer {
             }
         }
         ahead > 0 && 2 * new >= ahead
+    }
+
+    /// The points of [`Explorer::new_obstacle_ahead`]'s test that lie where the grid has seen
+    /// free space, in the map frame.
+    fn new_points_ahead(&self, pose: Pose2, points: &[Point2<f64>], reach: f64) -> Vec<Point2<f64>> {
+        let b = self.body;
+        points
+            .iter()
+            .filter(|p| p.x > 0.0 && p.x - b.half_length < reach && p.y.abs() < b.half_width + self.config.front_margin)
+            .map(|p| pose.transform_point(*p))
+            .filter(|p| self.grid.cell_of(*p).is_some_and(|cell| self.grid.seen_free_around(cell, 1)))
+            .collect()
     }
 
     /// True when a scan point within the caution range ahead (and the caution half width to
@@ -1244,6 +1294,17 @@ impl ScanView {
             _ => 1.0,
         }
     }
+}
+
+/// Whether `points` are some and fit in a square of side `size` (metres).
+fn thin(points: &[Point2<f64>], size: f64) -> bool {
+    let Some(first) = points.first() else { return false };
+    let (mut lo, mut hi) = (*first, *first);
+    for p in points {
+        lo = Point2::new(lo.x.min(p.x), lo.y.min(p.y));
+        hi = Point2::new(hi.x.max(p.x), hi.y.max(p.y));
+    }
+    hi.x - lo.x <= size && hi.y - lo.y <= size
 }
 
 #[cfg(test)]

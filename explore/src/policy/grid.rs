@@ -51,6 +51,8 @@ pub struct OccupancyGrid {
     seen: Vec<bool>,
     /// Scratch: the hit cells of the scan being inserted (kept to avoid an allocation per scan).
     hits: Vec<(i32, i32)>,
+    /// Cells held occupied whatever the beams say ([`OccupancyGrid::pin_occupied`]).
+    pinned: std::collections::HashSet<(i32, i32)>,
 }
 
 /// Which cells may end a planned path.
@@ -89,6 +91,7 @@ impl OccupancyGrid {
             log_odds: vec![0; width * height],
             seen: vec![false; width * height],
             hits: Vec::new(),
+            pinned: std::collections::HashSet::new(),
         }
     }
 
@@ -103,6 +106,7 @@ impl OccupancyGrid {
             log_odds: Vec::new(),
             seen: Vec::new(),
             hits: Vec::new(),
+            pinned: std::collections::HashSet::new(),
         }
     }
 
@@ -134,6 +138,11 @@ impl OccupancyGrid {
                 grown.log_odds[dst..dst + self.width].copy_from_slice(&self.log_odds[src..src + self.width]);
                 grown.seen[dst..dst + self.width].copy_from_slice(&self.seen[src..src + self.width]);
             }
+        }
+        if !empty {
+            let dx = ((self.origin.x - grown.origin.x) / res).round() as i32;
+            let dy = ((self.origin.y - grown.origin.y) / res).round() as i32;
+            grown.pinned = self.pinned.iter().map(|&(x, y)| (x + dx, y + dy)).collect();
         }
         grown.hits = std::mem::take(&mut self.hits);
         *self = grown;
@@ -178,9 +187,26 @@ impl OccupancyGrid {
             .then(|| c.1 as usize * self.width + c.0 as usize)
     }
 
+    /// Holds the cells of these map-frame points occupied from now on, whatever later beams
+    /// say: things too thin for the beams to keep them occupied (table legs a few centimetres
+    /// across, which the rays passing beside them sweep free) that turned out to stay in the way.
+    pub fn pin_occupied(&mut self, points: &[Point2<f64>]) {
+        for p in points {
+            if let Some(c) = self.cell_of(*p) {
+                self.pinned.insert(c);
+                if let Some(i) = self.index(c) {
+                    self.seen[i] = true;
+                }
+            }
+        }
+    }
+
     /// The state of a cell (outside the grid: unknown).
     #[must_use]
     pub fn cell(&self, c: (i32, i32)) -> Cell {
+        if !self.pinned.is_empty() && self.pinned.contains(&c) {
+            return Cell::Occupied;
+        }
         match self.index(c) {
             Some(i) if self.seen[i] => {
                 if self.log_odds[i] > 0 {
@@ -274,6 +300,14 @@ impl OccupancyGrid {
             if self.seen[i] && self.log_odds[i] > 0 {
                 *d = 0.0;
                 queue.push_back(i);
+            }
+        }
+        for &c in &self.pinned {
+            if let Some(i) = self.index(c) {
+                if dist[i] > 0.0 {
+                    dist[i] = 0.0;
+                    queue.push_back(i);
+                }
             }
         }
         let r = self.resolution;
@@ -513,6 +547,36 @@ mod tests {
             assert!(p.x > 0.35 && p.x < 5.65 && p.y > 0.35 && p.y < 3.65, "waypoint {p} too close to a wall");
         }
         assert!((path.last().unwrap() - Point2::new(4.5, 1.0)).norm() < 0.35);
+    }
+
+    /// A row of table legs across the left room, pinned: the beams passing through their
+    /// cells do not free them, the grid's growth keeps them, and a plan goes round them.
+    #[test]
+    fn pinned_cells_stay_occupied_through_beams_and_growth_and_paths_go_round_them() {
+        let mut grid = room_scan_grid();
+        // Legs across the room at x = 1.5 from y = 0.3 to 2.4, every 0.3 m, 1.6 m left free at
+        // the top.
+        // (Off the cells' boundaries, which the growth's new origin may round either way.)
+        let legs: Vec<Point2<f64>> = (1..=8).map(|k| Point2::new(1.52, 0.3 * f64::from(k) + 0.01)).collect();
+        let from = Point2::new(0.7, 1.0);
+        let free_path = grid.plan(from, Point2::new(2.3, 1.0), Clearance::uniform(0.3), 0.2).expect("a path");
+        assert!(free_path.iter().all(|p| p.y < 1.6), "unpinned, the straight way: {free_path:?}");
+        grid.pin_occupied(&legs);
+        // A scan from the left whose beams run through the legs' cells to the wall at x = 3.
+        let pose = Pose2::new(0.7, 1.0, 0.0);
+        let hits: Vec<Point2<f64>> = (0..=20).map(|i| Point2::new(2.3, -1.0 + 0.1 * f64::from(i))).collect();
+        grid.insert_scan_growing(pose, &hits);
+        for leg in &legs {
+            assert_eq!(grid.cell(grid.cell_of(*leg).unwrap()), Cell::Occupied, "leg at {leg}");
+        }
+        // Growing the grid (a scan far outside it) keeps them where they were.
+        grid.insert_scan_growing(Pose2::new(0.7, 1.0, 0.0), &[Point2::new(12.0, 0.0)]);
+        for leg in &legs {
+            assert_eq!(grid.cell(grid.cell_of(*leg).unwrap()), Cell::Occupied, "after growth: leg at {leg}");
+        }
+        let path = grid.plan(from, Point2::new(2.3, 1.0), Clearance::uniform(0.3), 0.2).expect("a way round");
+        let top = path.iter().map(|p| p.y).fold(f64::MIN, f64::max);
+        assert!(top > 2.6, "round the top of the row: highest point {top:.2} m");
     }
 
     #[test]

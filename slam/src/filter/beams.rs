@@ -67,12 +67,16 @@ impl BeamIndex {
             .filter_map(|s| {
                 let d = target - s.origin;
                 let bearing = d.y.atan2(d.x);
-                nearest(&s.beams, bearing, tolerance).map(|(offset, range)| BeamHit {
-                    offset,
-                    range,
-                    target_range: d.norm(),
-                    origin: s.origin,
-                    direction: d / d.norm(),
+                nearest(&s.beams, bearing, tolerance).map(|(signed, range)| {
+                    let (sin, cos) = (bearing + signed).sin_cos();
+                    BeamHit {
+                        offset: signed.abs(),
+                        range,
+                        target_range: d.norm(),
+                        origin: s.origin,
+                        direction: d / d.norm(),
+                        beam: Vector2::new(cos, sin),
+                    }
                 })
             })
             .min_by(|a, b| a.offset.total_cmp(&b.offset))
@@ -92,6 +96,8 @@ pub(crate) struct BeamHit {
     pub origin: Point2<f64>,
     /// Unit direction from the scanner to the target (robot frame).
     pub direction: Vector2<f64>,
+    /// Unit direction of the beam itself (robot frame).
+    pub beam: Vector2<f64>,
 }
 
 /// The contradiction test of the drop rule ([`DropConfig`]) for the map segment `segment` on
@@ -149,7 +155,8 @@ pub(crate) fn seen_through(
     through >= rule.min_samples && through as f64 >= rule.fraction * looked as f64
 }
 
-/// (bearing offset, range) of the beam of `beams` (sorted by bearing) nearest to `bearing`.
+/// (signed bearing offset of the beam from `bearing`, range) of the beam of `beams` (sorted by
+/// bearing) nearest to `bearing`.
 fn nearest(beams: &[(f64, f64)], bearing: f64, tolerance: f64) -> Option<(f64, f64)> {
     if beams.is_empty() {
         return None;
@@ -160,10 +167,10 @@ fn nearest(beams: &[(f64, f64)], bearing: f64, tolerance: f64) -> Option<(f64, f
         .iter()
         .map(|&j| {
             let (b, r) = beams[j];
-            (crate::geometry::wrap_angle(b - bearing).abs(), r)
+            (crate::geometry::wrap_angle(b - bearing), r)
         })
-        .filter(|(d, _)| *d <= tolerance)
-        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .filter(|(d, _)| d.abs() <= tolerance)
+        .min_by(|a, b| a.0.abs().total_cmp(&b.0.abs()))
 }
 
 #[cfg(test)]

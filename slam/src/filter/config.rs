@@ -321,6 +321,13 @@ pub struct DropConfig {
     /// that pass through the line (default 0.8: the ends of a short map segment that overshoots
     /// its wall by a beam spacing are seen past).
     pub repeated_fraction: f64,
+    /// At most this much (metres) is trimmed off each end of a map segment per update where
+    /// the scan sees through it (default 0: off; simulated runs use 0.5). A wall seen edge-on
+    /// from far gives readings spaced as widely as a door beside it, so a segment fitted there
+    /// runs into the door; once a beam at a fair incidence passes where the segment's end lies,
+    /// the end comes back to the last stretch no beam passes. Only in updates whose association
+    /// is healthy, on lines seen at least three times, never below 0.3 m of segment.
+    pub end_trim: f64,
 }
 
 impl Default for DropConfig {
@@ -333,6 +340,7 @@ impl Default for DropConfig {
             max_observations_repeated: 0,
             repeat: 3,
             repeated_fraction: 0.8,
+            end_trim: 0.0,
         }
     }
 }

@@ -9,7 +9,7 @@ use super::{DropConfig, EkfSlam, MapChange, RejectReason, UpdateReport};
 use crate::features::{Extraction, LineObservation};
 use crate::geometry::{Line, Pose2, Segment};
 use crate::map::{line_difference, Feature, LineId, MapLine, SegmentExtent};
-use nalgebra::{Matrix2, Point2};
+use nalgebra::{Matrix2, Point2, Vector2};
 use std::collections::HashSet;
 
 impl EkfSlam {
@@ -290,6 +290,42 @@ impl EkfSlam {
         }
     }
 
+    /// [`DropConfig::end_trim`]: trims each map segment's ends back over the stretch, from the
+    /// tip inward, where beams pass through it.
+    pub(super) fn trim_seen_through_ends(&mut self, extraction: &Extraction, report: &UpdateReport) {
+        let rule = self.config.drop;
+        if rule.end_trim.is_nan() || rule.end_trim <= 0.0 || extraction.points.is_empty() {
+            return;
+        }
+        if report.recovered || 2 * report.num_matched() < report.num_valid() {
+            return;
+        }
+        let beams = BeamIndex::new(&extraction.points, &extraction.origins);
+        let pose = self.estimator.pose();
+        let robot = Point2::new(pose.x, pose.y);
+        for slot in 0..self.features.len() {
+            let f = &self.features[slot];
+            if f.observations < END_TRIM_MIN_OBSERVATIONS
+                || f.segment.distance_to_point(robot) > beams.max_range() + rule.margin
+            {
+                continue;
+            }
+            let line = self.estimator.line(slot);
+            let extent = f.extent(line);
+            let room = (extent.length() - END_TRIM_KEEP).min(rule.end_trim);
+            if room <= 0.0 {
+                continue;
+            }
+            let from_start = seen_through_from_tip(&beams, pose, line, extent.start, 1.0, room, rule.margin);
+            let from_end = seen_through_from_tip(&beams, pose, line, extent.end, -1.0, room, rule.margin);
+            if from_start + from_end <= 0.0 || from_start + from_end > extent.length() - END_TRIM_KEEP {
+                continue;
+            }
+            let trimmed = SegmentExtent { start: extent.start + from_start, end: extent.end - from_end };
+            self.features[slot].segment = trimmed.endpoints(line);
+        }
+    }
+
     /// The contradiction test of [`DropConfig`] for the line in `slot` against the scan seen
     /// from `pose` ([`seen_through`]). Lines of the first rule (seen at most `max_observations`
     /// times) also count hits that a better-observed line near them explains; lines of the
@@ -321,6 +357,65 @@ impl EkfSlam {
         };
         let rule = if young { rule } else { DropConfig { fraction: rule.repeated_fraction, ..rule } };
         seen_through(beams, pose, Segment::new(p, q), suspect_line, &explainers, &rule, explain_distance)
+    }
+}
+
+/// Map lines seen fewer times keep their ends ([`DropConfig::end_trim`]).
+const END_TRIM_MIN_OBSERVATIONS: u32 = 10;
+/// No end trim leaves less segment than this, metres.
+const END_TRIM_KEEP: f64 = 0.3;
+/// Step of the end trim's samples, metres.
+const END_TRIM_STEP: f64 = 0.02;
+/// Beams crossing the line at more than this incidence say nothing to the end trim (cosine).
+const END_TRIM_MIN_COS: f64 = std::f64::consts::FRAC_1_SQRT_2;
+/// Samples whose beams cross the trimmed stretch needed for a trim.
+const END_TRIM_MIN_CROSSINGS: usize = 3;
+
+/// How far (metres, at most `max`) from the tip at abscissa `tip` on `line`, going in
+/// `direction` (±1 along the line), the scan `beams` (seen from `pose`) shows the segment is not
+/// there: walking samples inward from the tip, the beam nearest in bearing to each crosses the
+/// line between the tip and `max` inward and returns from beyond the crossing by more than
+/// `margin`. The walk stops at the first beam that returns at its crossing or nearer (the
+/// segment, or something in front of it), at a sample no beam points at, and at one seen beyond
+/// 78° of incidence.
+fn seen_through_from_tip(
+    beams: &BeamIndex,
+    pose: Pose2,
+    line: Line,
+    tip: f64,
+    direction: f64,
+    max: f64,
+    margin: f64,
+) -> f64 {
+    let normal_in_robot = pose.rotation().transpose() * line.normal();
+    let r_in_robot = line.r - line.normal().dot(&Vector2::new(pose.x, pose.y));
+    let mut through = 0.0f64;
+    let mut crossings = 0;
+    let mut s = 0.0;
+    while s <= max {
+        let sample = pose.inverse_transform_point(line.point_at(tip + direction * s));
+        let Some(hit) = beams.beam_toward(sample, 1.5f64.to_radians()) else { break };
+        let cos = hit.beam.dot(&normal_in_robot);
+        if cos.abs() < END_TRIM_MIN_COS || hit.target_range < 0.1 {
+            break;
+        }
+        // Where the beam crosses the line, and how far inward from the tip that is.
+        let t = (r_in_robot - normal_in_robot.dot(&hit.origin.coords)) / cos;
+        if t <= 0.0 || hit.range <= t + margin {
+            break;
+        }
+        let crossing = line.abscissa(pose.transform_point(hit.origin + hit.beam * t));
+        let inward = (crossing - tip) * direction;
+        if (0.0..=max).contains(&inward) {
+            through = through.max(inward);
+            crossings += 1;
+        }
+        s += END_TRIM_STEP;
+    }
+    if crossings >= END_TRIM_MIN_CROSSINGS {
+        through
+    } else {
+        0.0
     }
 }
 
@@ -436,6 +531,62 @@ pub(crate) fn grow_by_pieces(known: SegmentExtent, pieces: &[SegmentExtent], max
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A scan from one scanner at `robot` (map frame, robot axes along the map's) of a wall on
+    /// y = 1 from x = −3 to x = `wall_end`, with a far wall at y = 4 behind the door beyond it:
+    /// one beam per degree. Returns the beams' index and the robot pose.
+    fn door_scan(robot: Point2<f64>, wall_end: f64) -> (BeamIndex, Pose2) {
+        let mut points = Vec::new();
+        for deg in 0..360 {
+            let b = f64::from(deg).to_radians() + 0.003;
+            let (s, c) = b.sin_cos();
+            if s <= 0.05 {
+                continue;
+            }
+            let t = (1.0 - robot.y) / s;
+            let x = robot.x + t * c;
+            let t = if (-3.0..=wall_end).contains(&x) { t } else { (4.0 - robot.y) / s };
+            points.push(Point2::new(t * c, t * s));
+        }
+        (BeamIndex::new(&points, &[]), Pose2::new(robot.x, robot.y, 0.0))
+    }
+
+    /// The line y = 1 and the abscissa of (x, 1) on it.
+    fn wall_line() -> (Line, impl Fn(f64) -> f64) {
+        let line = Line::new(std::f64::consts::FRAC_PI_2, 1.0);
+        (line, move |x| line.abscissa(Point2::new(x, 1.0)))
+    }
+
+    #[test]
+    fn an_end_that_runs_into_a_door_is_seen_through_back_to_the_walls_end() {
+        let (line, at) = wall_line();
+        // The wall ends at x = 1.6; the map segment runs on to x = 2.0.
+        let (beams, pose) = door_scan(Point2::new(1.2, -1.0), 1.6);
+        let tip = at(2.0);
+        let inward = if at(1.0) > tip { 1.0 } else { -1.0 };
+        let trimmed = seen_through_from_tip(&beams, pose, line, tip, inward, 0.5, 0.2);
+        assert!((trimmed - 0.4).abs() < 0.06, "back to x ≈ 1.6: trimmed {trimmed:.3} m");
+        // An end at the wall's own end is not trimmed (beyond it, beams through the door do not
+        // count: they cross outside the segment).
+        assert_eq!(seen_through_from_tip(&beams, pose, line, at(1.6), inward, 0.5, 0.2), 0.0);
+        // The other end, on the wall, is confirmed by its beams.
+        assert_eq!(seen_through_from_tip(&beams, pose, line, at(-2.0), -inward, 0.5, 0.2), 0.0);
+    }
+
+    #[test]
+    fn an_end_seen_at_a_grazing_angle_or_past_the_trim_limit_keeps_its_length() {
+        let (line, at) = wall_line();
+        // From x = 5, 0.5 m off the wall's line: the beams toward x = 1.6…2.0 make 80° and more
+        // with the normal.
+        let (beams, pose) = door_scan(Point2::new(5.0, 0.5), 1.6);
+        let tip = at(2.0);
+        let inward = if at(1.0) > tip { 1.0 } else { -1.0 };
+        assert_eq!(seen_through_from_tip(&beams, pose, line, tip, inward, 0.5, 0.2), 0.0);
+        // Seen well, but a trim limit of 0.1 m: only the first 0.1 m.
+        let (beams, pose) = door_scan(Point2::new(1.2, -1.0), 1.6);
+        let trimmed = seen_through_from_tip(&beams, pose, line, tip, inward, 0.1, 0.2);
+        assert!(trimmed <= 0.1 + 1e-9 && trimmed > 0.05, "{trimmed}");
+    }
 
     /// Robot at the map origin, the line y = 1 (α = 90°, r = 1), points on it at these x.
     fn pieces_at(xs: &[f64], min_gap: f64, max_cut: f64) -> Vec<(f64, f64)> {
