@@ -654,20 +654,8 @@ impl Explorer {
                     let blocking = std::mem::take(&mut self.blocking);
                     if thin(&blocking, c.pin_max_size) {
                         self.grid.pin_occupied(&blocking);
-                        let end = open_ends(map.chains_with(&self.sides))
-                            .filter(|e| (e.point - target).norm() < c.set_aside_radius)
-                            .min_by(|a, b| (a.point - target).norm().total_cmp(&(b.point - target).norm()))
-                            .copied();
-                        let side = self.side;
-                        if let Some(end) = end {
-                            if self.travel_with(started, here, map, &end, replans) {
-                                self.stats.travel_replans += 1;
-                                self.side = side;
-                                if scan.rear_clearance > c.stop_distance {
-                                    self.back_away(time, -1.0);
-                                }
-                                return Twist::default();
-                            }
+                        if self.replan_travel(time, here, map, scan, target, started, replans) {
+                            return Twist::default();
                         }
                     }
                 }
@@ -788,24 +776,8 @@ impl Explorer {
                     let end_of_path = path.last().copied().unwrap_or(goal);
                     if *replans < c.travel_replans && (end_of_path - here).norm() > c.replan_min_distance {
                         let (started, replans) = (*started, *replans + 1);
-                        // The end as the map has it now (its estimate moves a little each step).
-                        let end = open_ends(map.chains_with(&self.sides))
-                            .filter(|e| (e.point - target).norm() < c.set_aside_radius)
-                            .min_by(|a, b| (a.point - target).norm().total_cmp(&(b.point - target).norm()))
-                            .copied();
-                        // The side to follow at the end stays this travel's (a second pass's).
-                        let side = self.side;
-                        if let Some(end) = end {
-                            if self.travel_with(started, here, map, &end, replans) {
-                                self.stats.travel_replans += 1;
-                                self.side = side;
-                                // Back away from what blocked it first: the new path may start
-                                // the other way, and the robot cannot turn on the spot this close.
-                                if scan.rear_clearance > c.stop_distance {
-                                    self.back_away(time, -1.0);
-                                }
-                                return Twist::default();
-                            }
+                        if self.replan_travel(time, here, map, scan, target, started, replans) {
+                            return Twist::default();
                         }
                     }
                     self.mode = join(here);
@@ -1044,6 +1016,40 @@ impl Explorer {
     /// path on the known grid). The wall is kept on [`ExplorerConfig::side`] at the end.
     fn travel_to(&mut self, time: f64, here: Point2<f64>, map: &MapSnapshot, end: &OpenEnd) -> bool {
         self.travel_with(time, here, map, end, 0)
+    }
+
+    /// Plans the travel to the open end near `target` again (the end as the map has it now: its
+    /// estimate moves a little each step), counting as started at `started` and planned for the
+    /// `replans`-th time, keeping the side to follow at the end (a second pass's), and backs away
+    /// first from what blocked it (the new path may start the other way, and the robot cannot turn
+    /// on the spot this close). False where no open end is near `target` or no path is found.
+    #[allow(clippy::too_many_arguments)]
+    fn replan_travel(
+        &mut self,
+        time: f64,
+        here: Point2<f64>,
+        map: &MapSnapshot,
+        scan: &ScanView,
+        target: Point2<f64>,
+        started: f64,
+        replans: usize,
+    ) -> bool {
+        let c = self.config;
+        let end = open_ends(map.chains_with(&self.sides))
+            .filter(|e| (e.point - target).norm() < c.set_aside_radius)
+            .min_by(|a, b| (a.point - target).norm().total_cmp(&(b.point - target).norm()))
+            .copied();
+        let side = self.side;
+        let Some(end) = end else { return false };
+        if !self.travel_with(started, here, map, &end, replans) {
+            return false;
+        }
+        self.stats.travel_replans += 1;
+        self.side = side;
+        if scan.rear_clearance > c.stop_distance {
+            self.back_away(time, -1.0);
+        }
+        true
     }
 
     /// As [`Explorer::travel_to`], the travel counting as started at `started` and planned for
