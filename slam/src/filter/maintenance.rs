@@ -237,7 +237,13 @@ impl EkfSlam {
     /// The drop rule of [`DropConfig`]: lines seen at most `max_observations` times go at the
     /// first update that sees through them, lines seen up to `max_observations_repeated` times
     /// after `repeat` such updates of a healthy association since their last match.
-    pub(super) fn drop_contradicted(&mut self, extraction: &Extraction, report: &mut UpdateReport) {
+    /// `beams` is the update's scan index, built here if not yet (and kept for the end trim).
+    pub(super) fn drop_contradicted(
+        &mut self,
+        extraction: &Extraction,
+        report: &mut UpdateReport,
+        beams: &mut Option<BeamIndex>,
+    ) {
         let rule = self.config.drop;
         if extraction.points.is_empty() {
             return;
@@ -257,7 +263,7 @@ impl EkfSlam {
         if suspects.is_empty() {
             return;
         }
-        let beams = BeamIndex::new(&extraction.points, &extraction.origins);
+        let beams = beams.get_or_insert_with(|| BeamIndex::new(&extraction.points, &extraction.origins));
         let pose = self.estimator.pose();
         let robot = Point2::new(pose.x, pose.y);
         let matched_now: HashSet<LineId> = report.observations.iter().filter_map(|o| o.matched).collect();
@@ -272,7 +278,7 @@ impl EkfSlam {
             if self.features[slot].segment.distance_to_point(robot) > beams.max_range() + rule.margin {
                 continue;
             }
-            if !self.contradicted(slot, &beams, pose) {
+            if !self.contradicted(slot, beams, pose) {
                 continue;
             }
             let f = &mut self.features[slot];
@@ -292,7 +298,13 @@ impl EkfSlam {
 
     /// [`DropConfig::end_trim`]: trims each map segment's ends back over the stretch, from the
     /// tip inward, where beams pass through it.
-    pub(super) fn trim_seen_through_ends(&mut self, extraction: &Extraction, report: &UpdateReport) {
+    /// `beams` is the update's scan index, built here if the drop rule did not.
+    pub(super) fn trim_seen_through_ends(
+        &mut self,
+        extraction: &Extraction,
+        report: &UpdateReport,
+        beams: &mut Option<BeamIndex>,
+    ) {
         let rule = self.config.drop;
         if rule.end_trim.is_nan() || rule.end_trim <= 0.0 || extraction.points.is_empty() {
             return;
@@ -300,7 +312,7 @@ impl EkfSlam {
         if report.recovered || 2 * report.num_matched() < report.num_valid() {
             return;
         }
-        let beams = BeamIndex::new(&extraction.points, &extraction.origins);
+        let beams = beams.get_or_insert_with(|| BeamIndex::new(&extraction.points, &extraction.origins));
         let pose = self.estimator.pose();
         let robot = Point2::new(pose.x, pose.y);
         for slot in 0..self.features.len() {
@@ -316,8 +328,8 @@ impl EkfSlam {
             if room <= 0.0 {
                 continue;
             }
-            let from_start = seen_through_from_tip(&beams, pose, line, extent.start, 1.0, room, rule.margin);
-            let from_end = seen_through_from_tip(&beams, pose, line, extent.end, -1.0, room, rule.margin);
+            let from_start = seen_through_from_tip(beams, pose, line, extent.start, 1.0, room, rule.margin);
+            let from_end = seen_through_from_tip(beams, pose, line, extent.end, -1.0, room, rule.margin);
             if from_start + from_end <= 0.0 || from_start + from_end > extent.length() - END_TRIM_KEEP {
                 continue;
             }
