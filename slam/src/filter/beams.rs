@@ -67,16 +67,13 @@ impl BeamIndex {
             .filter_map(|s| {
                 let d = target - s.origin;
                 let bearing = d.y.atan2(d.x);
-                nearest(&s.beams, bearing, tolerance).map(|(signed, range)| {
-                    let (sin, cos) = (bearing + signed).sin_cos();
-                    BeamHit {
-                        offset: signed.abs(),
-                        range,
-                        target_range: d.norm(),
-                        origin: s.origin,
-                        direction: d / d.norm(),
-                        beam: Vector2::new(cos, sin),
-                    }
+                nearest(&s.beams, bearing, tolerance).map(|(signed, range)| BeamHit {
+                    offset: signed.abs(),
+                    range,
+                    target_range: d.norm(),
+                    origin: s.origin,
+                    direction: d / d.norm(),
+                    bearing: bearing + signed,
                 })
             })
             .min_by(|a, b| a.offset.total_cmp(&b.offset))
@@ -96,8 +93,17 @@ pub(crate) struct BeamHit {
     pub origin: Point2<f64>,
     /// Unit direction from the scanner to the target (robot frame).
     pub direction: Vector2<f64>,
-    /// Unit direction of the beam itself (robot frame).
-    pub beam: Vector2<f64>,
+    /// Bearing of the beam itself from its scanner (robot frame), radians.
+    pub bearing: f64,
+}
+
+impl BeamHit {
+    /// Unit direction of the beam itself (robot frame): computed on demand, since the drop
+    /// rule's many queries need only the target's direction.
+    pub(crate) fn beam_direction(&self) -> Vector2<f64> {
+        let (sin, cos) = self.bearing.sin_cos();
+        Vector2::new(cos, sin)
+    }
 }
 
 /// The contradiction test of the drop rule ([`DropConfig`]) for the map segment `segment` on

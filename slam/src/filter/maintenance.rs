@@ -248,7 +248,7 @@ impl EkfSlam {
         if extraction.points.is_empty() {
             return;
         }
-        let healthy = !report.recovered && 2 * report.num_matched() >= report.num_valid();
+        let healthy = report.healthy();
         let limit =
             if healthy { rule.max_observations.max(rule.max_observations_repeated) } else { rule.max_observations };
         if limit == 0 {
@@ -309,7 +309,7 @@ impl EkfSlam {
         if rule.end_trim.is_nan() || rule.end_trim <= 0.0 || extraction.points.is_empty() {
             return;
         }
-        if report.recovered || 2 * report.num_matched() < report.num_valid() {
+        if !report.healthy() {
             return;
         }
         let beams = beams.get_or_insert_with(|| BeamIndex::new(&extraction.points, &extraction.origins));
@@ -407,7 +407,8 @@ fn seen_through_from_tip(
     while s <= max {
         let sample = pose.inverse_transform_point(line.point_at(tip + direction * s));
         let Some(hit) = beams.beam_toward(sample, 1.5f64.to_radians()) else { break };
-        let cos = hit.beam.dot(&normal_in_robot);
+        let beam = hit.beam_direction();
+        let cos = beam.dot(&normal_in_robot);
         if cos.abs() < END_TRIM_MIN_COS || hit.target_range < 0.1 {
             break;
         }
@@ -416,7 +417,7 @@ fn seen_through_from_tip(
         if t <= 0.0 || hit.range <= t + margin {
             break;
         }
-        let crossing = line.abscissa(pose.transform_point(hit.origin + hit.beam * t));
+        let crossing = line.abscissa(pose.transform_point(hit.origin + beam * t));
         let inward = (crossing - tip) * direction;
         if (0.0..=max).contains(&inward) {
             through = through.max(inward);

@@ -120,4 +120,11 @@ impl UpdateReport {
     pub fn num_valid(&self) -> usize {
         self.observations.iter().filter(|o| o.rejected != Some(RejectReason::InvalidObservation)).count()
     }
+
+    /// Whether the association was healthy: no recovery, and at least half the valid
+    /// observations paired (the drop rule and the end trim act only then).
+    #[must_use]
+    pub fn healthy(&self) -> bool {
+        !self.recovered && 2 * self.num_matched() >= self.num_valid()
+    }
 }
