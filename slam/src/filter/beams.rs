@@ -9,11 +9,39 @@ use nalgebra::{Point2, Vector2};
 /// Points whose scanner origins lie within this distance are one scanner's, metres.
 const SAME_ORIGIN: f64 = 1e-3;
 
-/// The beams of one scanner: its origin (robot frame) and (bearing from it, range) sorted by
-/// bearing.
+/// The beams of one scanner: its origin (robot frame) and its beams sorted by bearing.
 struct Scanner {
     origin: Point2<f64>,
-    beams: Vec<(f64, f64)>,
+    beams: Vec<Beam>,
+}
+
+/// One beam: the point it hit relative to its scanner, its range, and its [`pseudo_angle`] (the
+/// sort key: the exact bearing is computed only for the two beams beside a query).
+#[derive(Clone, Copy)]
+struct Beam {
+    key: f64,
+    d: Vector2<f64>,
+    range: f64,
+}
+
+/// A number in [0, 4) that grows with the direction's angle over [0, 2π), exactly where the angle
+/// does (the position on the unit diamond |x| + |y| = 1): the order of bearings without `atan2`.
+/// The zero vector gets 0.
+fn pseudo_angle(d: Vector2<f64>) -> f64 {
+    let l1 = d.x.abs() + d.y.abs();
+    if l1 == 0.0 {
+        return 0.0;
+    }
+    let t = d.y / l1;
+    if d.x >= 0.0 {
+        if d.y >= 0.0 {
+            t
+        } else {
+            4.0 + t
+        }
+    } else {
+        2.0 - t
+    }
 }
 
 /// The scan points grouped by scanner and sorted by bearing from it. Two scanners 0.24 m apart
@@ -40,15 +68,15 @@ impl BeamIndex {
             let k = match scanners.iter().position(|s| (s.origin - origin).norm() <= SAME_ORIGIN) {
                 Some(k) => k,
                 None => {
-                    scanners.push(Scanner { origin, beams: Vec::new() });
+                    scanners.push(Scanner { origin, beams: Vec::with_capacity(points.len() - i) });
                     scanners.len() - 1
                 }
             };
             let d = p - scanners[k].origin;
-            scanners[k].beams.push((d.y.atan2(d.x), d.norm()));
+            scanners[k].beams.push(Beam { key: pseudo_angle(d), d, range: d.norm() });
         }
         for s in &mut scanners {
-            s.beams.sort_by(|a, b| a.0.total_cmp(&b.0));
+            sort_by_key_cyclic(&mut s.beams);
         }
         BeamIndex { scanners, max_range }
     }
@@ -67,7 +95,7 @@ impl BeamIndex {
             .filter_map(|s| {
                 let d = target - s.origin;
                 let bearing = d.y.atan2(d.x);
-                nearest(&s.beams, bearing, tolerance).map(|(signed, range)| BeamHit {
+                nearest(&s.beams, d, bearing, tolerance).map(|(signed, range)| BeamHit {
                     offset: signed.abs(),
                     range,
                     target_range: d.norm(),
@@ -161,19 +189,31 @@ pub(crate) fn seen_through(
     through >= rule.min_samples && through as f64 >= rule.fraction * looked as f64
 }
 
+/// `beams` sorted by key, stably: a scanner's sweep comes in already sorted or rotated (one
+/// descent, at the wrap of the bearings), which takes a rotation instead of a sort.
+fn sort_by_key_cyclic(beams: &mut [Beam]) {
+    let mut descents = (1..beams.len()).filter(|&i| beams[i].key < beams[i - 1].key);
+    match (descents.next(), descents.next()) {
+        (None, _) => {}
+        (Some(i), None) if beams[beams.len() - 1].key < beams[0].key => beams.rotate_left(i),
+        _ => beams.sort_by(|a, b| a.key.total_cmp(&b.key)),
+    }
+}
+
 /// (signed bearing offset of the beam from `bearing`, range) of the beam of `beams` (sorted by
-/// bearing) nearest to `bearing`.
-fn nearest(beams: &[(f64, f64)], bearing: f64, tolerance: f64) -> Option<(f64, f64)> {
+/// [`pseudo_angle`]) nearest to `bearing`, the bearing of direction `d`.
+fn nearest(beams: &[Beam], d: Vector2<f64>, bearing: f64, tolerance: f64) -> Option<(f64, f64)> {
     if beams.is_empty() {
         return None;
     }
     let n = beams.len();
-    let i = beams.partition_point(|b| b.0 < bearing);
+    let key = pseudo_angle(d);
+    let i = beams.partition_point(|b| b.key < key);
     [i % n, (i + n - 1) % n]
         .iter()
         .map(|&j| {
-            let (b, r) = beams[j];
-            (crate::geometry::wrap_angle(b - bearing), r)
+            let b = beams[j];
+            (crate::geometry::wrap_angle(b.d.y.atan2(b.d.x) - bearing), b.range)
         })
         .filter(|(d, _)| d.abs() <= tolerance)
         .min_by(|a, b| a.0.abs().total_cmp(&b.0.abs()))
@@ -208,5 +248,61 @@ mod tests {
         let target = Point2::new(-0.1, -0.5);
         let hit = index.beam_toward(target, 1.5f64.to_radians()).expect("a beam toward the face");
         assert!((hit.range - hit.target_range).abs() < 0.05, "{hit:?}");
+    }
+
+    /// The pseudo-angle orders directions as their angles over [0, 2π) do, all round the circle
+    /// (the axes and the diagonals included).
+    #[test]
+    fn the_pseudo_angle_orders_directions_by_angle() {
+        let mut last = -1.0;
+        for k in 0..3600 {
+            let a = f64::from(k) * std::f64::consts::TAU / 3600.0;
+            let key = pseudo_angle(Vector2::new(a.cos(), a.sin()) * 2.5);
+            assert!(key > last && (0.0..4.0).contains(&key), "angle {a}: {key} after {last}");
+            last = key;
+        }
+        assert_eq!(pseudo_angle(Vector2::zeros()), 0.0);
+    }
+
+    /// The cyclic sort gives what a stable sort gives: sorted, rotated (ties included) and
+    /// shuffled input.
+    #[test]
+    fn the_cyclic_sort_is_a_stable_sort() {
+        let beam = |key: f64, tag: f64| Beam { key, d: Vector2::new(tag, 0.0), range: tag };
+        let cases: [&[f64]; 6] =
+            [&[0.1, 0.5, 0.5, 3.0], &[3.5, 3.9, 0.1, 0.1, 1.0], &[0.1, 3.9, 0.1], &[2.0, 1.0, 3.0, 0.5], &[], &[1.0]];
+        for keys in cases {
+            let mut got: Vec<Beam> = keys.iter().enumerate().map(|(i, &k)| beam(k, i as f64)).collect();
+            let mut want = got.clone();
+            want.sort_by(|a, b| a.key.total_cmp(&b.key));
+            sort_by_key_cyclic(&mut got);
+            let tags = |v: &[Beam]| v.iter().map(|b| b.range).collect::<Vec<_>>();
+            assert_eq!(tags(&got), tags(&want), "keys {keys:?}");
+        }
+    }
+
+    /// The nearest beam is found across the wrap of the bearings (−π/π and 0/2π alike).
+    #[test]
+    fn the_nearest_beam_is_found_across_the_wrap() {
+        let origin = Point2::origin();
+        for centre in [0.0f64, std::f64::consts::PI, -std::f64::consts::FRAC_PI_2] {
+            let points: Vec<Point2<f64>> = [-2.0f64, 2.0, 6.0]
+                .iter()
+                .map(|deg| {
+                    let a = centre + deg.to_radians();
+                    Point2::new(3.0 * a.cos(), 3.0 * a.sin())
+                })
+                .collect();
+            let index = BeamIndex::new(&points, &[origin; 3]);
+            let toward = |deg: f64| {
+                let a = centre + deg.to_radians();
+                index.beam_toward(Point2::new(a.cos(), a.sin()), 1.5f64.to_radians())
+            };
+            let hit = toward(-1.0).expect("the beam at -2°");
+            assert!((hit.offset - 1f64.to_radians()).abs() < 1e-9, "{hit:?}");
+            let hit = toward(1.5).expect("the beam at 2°");
+            assert!((hit.offset - 0.5f64.to_radians()).abs() < 1e-9, "{hit:?}");
+            assert!(toward(4.0).is_none(), "no beam within 1.5° of 4°");
+        }
     }
 }
