@@ -94,12 +94,16 @@ fn a_robot_wedged_on_the_spot_gets_out_and_closes_every_chain_mixed_250() {
 /// set aside and the run ended `no_reachable_open_ends` (recall 0.958, at 0745eb5, the default
 /// sensor with the extractor's incidence model). Now the travel backs away and plans again with
 /// a wider clearance, through the room's 1.55 m door. Found on mixed 201–400. Run as found,
-/// without the map's end trim (`DropConfig::end_trim`): with it the robot takes another way
-/// and no travel is stopped there.
+/// without the map's end trim (`DropConfig::end_trim`; with it the robot takes another way and
+/// no travel is stopped there) and without the corner's overshoot limit
+/// (`ChainConfig::max_corner_overshoot`).
 #[test]
 fn a_travel_stopped_at_a_door_the_body_does_not_clear_takes_a_wider_way_in_mixed_258() {
+    // Without the trim but with the overshoot limit a face that runs 0.35 m on into a door is
+    // no longer joined to the jamb's end face; only the trim would bring it back.
     let mut config = RunConfig::new(1, FilterKind::Full);
     config.slam.drop.end_trim = 0.0;
+    config.slam.chain.max_corner_overshoot = f64::INFINITY;
     let r = run_with(258, config);
     assert!(r.explorer.travel_replans >= 1, "no travel was planned again: the test no longer tests this");
     check_run(258, &r);
@@ -114,4 +118,16 @@ fn a_travel_stopped_at_a_door_the_body_does_not_clear_takes_a_wider_way_in_mixed
 fn a_face_mapped_past_its_wall_into_a_door_is_trimmed_back_in_mixed_283() {
     let r = run_with(283, RunConfig::new(1, FilterKind::Full));
     check_run(283, &r);
+}
+
+/// A room's wall met the floor's outer wall 0.3–0.6 m short of a door in it, and the two were
+/// joined as a corner (an extracted corner link allows 0.6 m), so the door's jamb never became
+/// an open end: `all_chains_closed` with the hall behind the door unexplored (recall 0.620 at
+/// 64d9b68; mixed 312 likewise, 0.574). Now an end that runs on past the corner by more than
+/// `ChainConfig::max_corner_overshoot` makes a T-junction and stays open. Found on mixed
+/// 601–800; default config.
+#[test]
+fn a_wall_running_on_past_a_corner_to_a_door_leaves_the_door_open_mixed_722() {
+    let r = run_with(722, RunConfig::new(1, FilterKind::Full));
+    check_run(722, &r);
 }

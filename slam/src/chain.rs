@@ -7,7 +7,11 @@
 //! - **Corner**: its line and another's intersect (at an angle of at least
 //!   [`ChainConfig::min_corner_angle`]) near an endpoint of both segments: within
 //!   [`ChainConfig::link_tolerance`] when an extracted corner linked them, within the tighter
-//!   [`ChainConfig::corner_tolerance`] on geometry alone. Both ends are joined.
+//!   [`ChainConfig::corner_tolerance`] on geometry alone, neither segment running on past the
+//!   intersection by more than [`ChainConfig::max_corner_overshoot`] (more at shallow angles:
+//!   [`ChainConfig::corner_overshoot_offset`]). Both ends are joined. A segment that runs on
+//!   past another's end by more is the bar of a T-junction (below), its own end still open: a
+//!   wall that goes on beyond a room's corner to a door jamb.
 //! - **Shallow continuation**: lines at less than [`ChainConfig::min_corner_angle`] (where their
 //!   intersection is too uncertain to place a corner) whose ends lie within
 //!   [`ChainConfig::corner_tolerance`] of each other, each end within
@@ -77,6 +81,19 @@ pub struct ChainConfig {
     pub corner_tolerance: f64,
     /// The same when an extracted corner linked the two lines, metres (default 0.6).
     pub link_tolerance: f64,
+    /// Farthest a joined end may run on past the corner, metres (default 0.15; the tolerances
+    /// above are for ends that fall short of it, as extracted segments do), or, at a shallow
+    /// corner, [`ChainConfig::corner_overshoot_offset`] / sin(angle) where that is more. A
+    /// segment that runs on past another's end by more is the bar of a T-junction, its own end
+    /// a frontier: a wall that goes on beyond the room's corner to a door jamb (mixed 312: a
+    /// partition running 0.57 m past the corner into a 0.96 m door was taken for the corner,
+    /// and the hall behind the door was never entered).
+    pub max_corner_overshoot: f64,
+    /// At a shallow corner the other face's first readings past the vertex lie within this of
+    /// the line's extension and are fitted with it, so its segment runs on past the vertex by
+    /// up to this / sin(angle), metres (default 0.1: 0.29 m at a polygon's 20° vertex; at 0.06,
+    /// the 0.16–0.21 m of 21–23° vertices in mixed 5 and 21 stayed open).
+    pub corner_overshoot_offset: f64,
     /// Smallest angle between two lines joined at their intersection, radians (default 10°; at
     /// 20°, the 13–20° vertices of generated furniture and islands stayed open, their corners
     /// being too short to extract). Below it, ends join as a shallow continuation.
@@ -128,6 +145,8 @@ impl Default for ChainConfig {
         ChainConfig {
             corner_tolerance: 0.3,
             link_tolerance: 0.6,
+            max_corner_overshoot: 0.15,
+            corner_overshoot_offset: 0.1,
             min_corner_angle: 10f64.to_radians(),
             continuation_offset: 0.08,
             min_observations: 2,
@@ -216,7 +235,7 @@ pub fn build_chains_with_sides(
             }
             let tolerance =
                 if linked.contains(&(la.id, lb.id)) { config.link_tolerance } else { config.corner_tolerance };
-            match junction(la, lb, tolerance, config.corner_tolerance, sin_min) {
+            match junction(la, lb, tolerance, config, sin_min) {
                 Some(Junction::Corner(ea, eb)) => joins.push(((a, ea), (b, eb))),
                 Some(Junction::Tee { end, of_first: true }) => tees.push(((a, end), b)),
                 Some(Junction::Tee { end, of_first: false }) => tees.push(((b, end), a)),
@@ -490,9 +509,11 @@ enum Junction {
 }
 
 /// How `a` and `b` meet, if they do: a corner when their lines' intersection lies within
-/// `tolerance` (along each line) of one end of each segment; else a T-junction when it lies within
-/// `tee_tolerance` of an end of one and inside the other.
-fn junction(a: &MapLine, b: &MapLine, tolerance: f64, tee_tolerance: f64, sin_min_angle: f64) -> Option<Junction> {
+/// `tolerance` (along each line) of one end of each segment, neither running on past it by more
+/// than [`ChainConfig::max_corner_overshoot`] (more at a shallow corner); else a T-junction when it lies within
+/// [`ChainConfig::corner_tolerance`] of an end of one and inside the other.
+fn junction(a: &MapLine, b: &MapLine, tolerance: f64, config: &ChainConfig, sin_min_angle: f64) -> Option<Junction> {
+    let tee_tolerance = config.corner_tolerance;
     let (na, nb) = (a.line.normal(), b.line.normal());
     let det = na.x * nb.y - na.y * nb.x; // sin of the angle between the lines
     if det.abs() < sin_min_angle {
@@ -501,8 +522,10 @@ fn junction(a: &MapLine, b: &MapLine, tolerance: f64, tee_tolerance: f64, sin_mi
     let x = (a.line.r * nb.y - b.line.r * na.y) / det;
     let y = (na.x * b.line.r - nb.x * a.line.r) / det;
     let corner = Point2::new(x, y);
-    let (ea, eb) = (nearest_end(a, corner, tolerance), nearest_end(b, corner, tolerance));
-    match (ea, eb) {
+    let max_overshoot = config.max_corner_overshoot.max(config.corner_overshoot_offset / det.abs());
+    let near =
+        |l: &MapLine| nearest_end(l, corner, tolerance).filter(|&end| overshoot(l, end, corner) <= max_overshoot);
+    match (near(a), near(b)) {
         (Some(ea), Some(eb)) => Some(Junction::Corner(ea, eb)),
         (Some(_), None) if inside(b, corner) => {
             nearest_end(a, corner, tee_tolerance).map(|end| Junction::Tee { end, of_first: true })
@@ -511,6 +534,19 @@ fn junction(a: &MapLine, b: &MapLine, tolerance: f64, tee_tolerance: f64, sin_mi
             nearest_end(b, corner, tee_tolerance).map(|end| Junction::Tee { end, of_first: false })
         }
         _ => None,
+    }
+}
+
+/// How far end `end` of the segment runs on past `corner` (on its line), metres; negative where
+/// it falls short of it.
+fn overshoot(l: &MapLine, end: usize, corner: Point2<f64>) -> f64 {
+    let extent = SegmentExtent::of_points(l.line, l.segment[0], l.segment[1]);
+    let s = l.line.abscissa(corner);
+    // segment[0] has the smaller abscissa (see MapLine::segment).
+    if end == 0 {
+        s - extent.start
+    } else {
+        extent.end - s
     }
 }
 
@@ -694,6 +730,45 @@ mod tests {
                 assert!(end.outward.y > 0.99);
             }
         }
+    }
+
+    /// A partition that runs on past a room's corner to a door jamb (mixed 312: 0.57 m, then a
+    /// 0.96 m door into an unexplored hall) is the bar of a T-junction: the room's wall joins its
+    /// side and the jamb stays a frontier, even where an extracted corner linked the two lines.
+    #[test]
+    fn a_wall_running_on_past_the_corner_is_a_t_junction_with_its_end_open() {
+        let lines = vec![segment(0, (0.0, 0.0), (2.98, 0.0)), segment(1, (3.0, -4.0), (3.0, 0.57))];
+        let links = [(LineId(0), LineId(1))];
+        let chains = build_chains(&lines, &links, &ChainConfig::default());
+        assert_eq!(chains.len(), 1, "{chains:?}");
+        let ends: Vec<(LineId, Point2<f64>)> = chains[0].open_ends.iter().map(|e| (e.line, e.point)).collect();
+        assert_eq!(ends.len(), 3, "{ends:?}");
+        assert!(ends.iter().any(|&(l, p)| l == LineId(1) && (p - Point2::new(3.0, 0.57)).norm() < 1e-9), "{ends:?}");
+        assert!(!ends.iter().any(|&(l, p)| l == LineId(0) && p.x > 2.9), "the room wall joins the partition: {ends:?}");
+        // The same corner with the partition ending 0.1 m past it (an extraction's overshoot).
+        let lines = vec![segment(0, (0.0, 0.0), (2.98, 0.0)), segment(1, (3.0, -4.0), (3.0, 0.1))];
+        let chains = build_chains(&lines, &links, &ChainConfig::default());
+        let ends: Vec<LineId> = chains[0].open_ends.iter().map(|e| e.line).collect();
+        assert_eq!(ends, vec![LineId(0), LineId(1)], "a corner: only the far ends are open");
+        assert!(chains[0].open_ends.iter().all(|e| e.point.y < -3.9 || e.point.x < 0.1));
+    }
+
+    /// At a shallow corner a segment's end runs on past the vertex by more (the other face's
+    /// first readings lie near its line's extension): mixed 21, 0.21 m past a 21° vertex.
+    #[test]
+    fn a_shallow_corner_allows_a_longer_overshoot() {
+        let turn = 21f64.to_radians();
+        let (c, s) = (turn.cos(), turn.sin());
+        // The first face along +x to the vertex at the origin, running 0.21 m on past it; the
+        // second turning by 21° from there.
+        let lines = vec![segment(0, (-3.0, 0.0), (0.21, 0.0)), segment(1, (0.0, 0.0), (3.0 * c, 3.0 * s))];
+        let chains = build_chains(&lines, &[], &ChainConfig::default());
+        assert_eq!(chains.len(), 1, "{chains:?}");
+        assert_eq!(chains[0].open_ends.len(), 2, "joined at the vertex: {chains:?}");
+        // At a right angle the same overshoot is a T-junction.
+        let lines = vec![segment(0, (-3.0, 0.0), (0.21, 0.0)), segment(1, (0.0, 0.0), (0.0, 3.0))];
+        let chains = build_chains(&lines, &[], &ChainConfig::default());
+        assert_eq!(chains[0].open_ends.len(), 3, "{chains:?}");
     }
 
     #[test]
