@@ -15,13 +15,12 @@ struct Scanner {
     beams: Vec<Beam>,
 }
 
-/// One beam: the point it hit relative to its scanner, its range, and its [`pseudo_angle`] (the
-/// sort key: the exact bearing is computed only for the two beams beside a query).
+/// One beam: the point it hit relative to its scanner and its [`pseudo_angle`] (the sort key:
+/// the exact bearing and the range are computed only for the two beams beside a query).
 #[derive(Clone, Copy)]
 struct Beam {
     key: f64,
     d: Vector2<f64>,
-    range: f64,
 }
 
 /// A number in [0, 4) that grows with the direction's angle over [0, 2π), exactly where the angle
@@ -58,23 +57,29 @@ impl BeamIndex {
     /// point counts as seen from the robot origin.
     pub(crate) fn new(points: &[Point2<f64>], origins: &[Point2<f64>]) -> Self {
         let mut scanners: Vec<Scanner> = Vec::new();
-        let mut max_range = 0.0f64;
+        let mut max_range2 = 0.0f64;
+        // A scan's points come scanner by scanner: the last point's scanner is tried first.
+        let mut last = 0;
         for (i, p) in points.iter().enumerate() {
             let origin = origins.get(i).copied().unwrap_or_else(Point2::origin);
             if !(p.x.is_finite() && p.y.is_finite() && origin.x.is_finite() && origin.y.is_finite()) {
                 continue;
             }
-            max_range = max_range.max(p.coords.norm());
-            let k = match scanners.iter().position(|s| (s.origin - origin).norm() <= SAME_ORIGIN) {
-                Some(k) => k,
-                None => {
-                    scanners.push(Scanner { origin, beams: Vec::with_capacity(points.len() - i) });
-                    scanners.len() - 1
-                }
+            max_range2 = max_range2.max(p.coords.norm_squared());
+            let same = |s: &Scanner| (s.origin - origin).norm_squared() <= SAME_ORIGIN * SAME_ORIGIN;
+            let k = if scanners.get(last).is_some_and(same) {
+                last
+            } else if let Some(k) = scanners.iter().position(same) {
+                k
+            } else {
+                scanners.push(Scanner { origin, beams: Vec::with_capacity(points.len() - i) });
+                scanners.len() - 1
             };
+            last = k;
             let d = p - scanners[k].origin;
-            scanners[k].beams.push(Beam { key: pseudo_angle(d), d, range: d.norm() });
+            scanners[k].beams.push(Beam { key: pseudo_angle(d), d });
         }
+        let max_range = max_range2.sqrt();
         for s in &mut scanners {
             sort_by_key_cyclic(&mut s.beams);
         }
@@ -213,7 +218,7 @@ fn nearest(beams: &[Beam], d: Vector2<f64>, bearing: f64, tolerance: f64) -> Opt
         .iter()
         .map(|&j| {
             let b = beams[j];
-            (crate::geometry::wrap_angle(b.d.y.atan2(b.d.x) - bearing), b.range)
+            (crate::geometry::wrap_angle(b.d.y.atan2(b.d.x) - bearing), b.d.norm())
         })
         .filter(|(d, _)| d.abs() <= tolerance)
         .min_by(|a, b| a.0.abs().total_cmp(&b.0.abs()))
@@ -268,7 +273,7 @@ mod tests {
     /// shuffled input.
     #[test]
     fn the_cyclic_sort_is_a_stable_sort() {
-        let beam = |key: f64, tag: f64| Beam { key, d: Vector2::new(tag, 0.0), range: tag };
+        let beam = |key: f64, tag: f64| Beam { key, d: Vector2::new(tag, 0.0) };
         let cases: [&[f64]; 6] =
             [&[0.1, 0.5, 0.5, 3.0], &[3.5, 3.9, 0.1, 0.1, 1.0], &[0.1, 3.9, 0.1], &[2.0, 1.0, 3.0, 0.5], &[], &[1.0]];
         for keys in cases {
@@ -276,7 +281,7 @@ mod tests {
             let mut want = got.clone();
             want.sort_by(|a, b| a.key.total_cmp(&b.key));
             sort_by_key_cyclic(&mut got);
-            let tags = |v: &[Beam]| v.iter().map(|b| b.range).collect::<Vec<_>>();
+            let tags = |v: &[Beam]| v.iter().map(|b| b.d.x).collect::<Vec<_>>();
             assert_eq!(tags(&got), tags(&want), "keys {keys:?}");
         }
     }
