@@ -81,9 +81,13 @@ fn a_hall_corner_beyond_the_scanners_range_is_reached_mixed_52() {
 /// A wall follower wedged on the spot (no 0.25 m of progress in 40 s, at 270–310 s) ended the run
 /// `stuck` with recall 0.45 at 142da42. Now it backs away, sets aside the open end it was after
 /// and goes to another; the floor is explored and every chain closes. Found on mixed 201–400.
+/// Run as found, with the extractor's split at 5 cm (simulated runs split at 2.5 cm since; then
+/// the robot takes other paths and never gets wedged).
 #[test]
 fn a_robot_wedged_on_the_spot_gets_out_and_closes_every_chain_mixed_250() {
-    let r = run(250);
+    let mut config = RunConfig { incidence_model: Some(false), ..RunConfig::new(1, FilterKind::Full) };
+    config.extraction.split_distance = 0.05;
+    let r = run_with(250, config);
     assert!(r.explorer.stuck_recoveries >= 1, "the robot was never stuck: the test no longer tests this");
     check_run(250, &r);
 }
@@ -95,8 +99,9 @@ fn a_robot_wedged_on_the_spot_gets_out_and_closes_every_chain_mixed_250() {
 /// sensor with the extractor's incidence model). Now the travel backs away and plans again with
 /// a wider clearance, through the room's 1.55 m door. Found on mixed 201–400. Run as found,
 /// without the map's end trim (`DropConfig::end_trim`; with it the robot takes another way and
-/// no travel is stopped there) and without the corner's overshoot limit
-/// (`ChainConfig::max_corner_overshoot`).
+/// no travel is stopped there), without the corner's overshoot limit
+/// (`ChainConfig::max_corner_overshoot`) and with the extractor's split at 5 cm (now 2.5 cm in
+/// simulated runs).
 #[test]
 fn a_travel_stopped_at_a_door_the_body_does_not_clear_takes_a_wider_way_in_mixed_258() {
     // Without the trim but with the overshoot limit a face that runs 0.35 m on into a door is
@@ -104,6 +109,7 @@ fn a_travel_stopped_at_a_door_the_body_does_not_clear_takes_a_wider_way_in_mixed
     let mut config = RunConfig::new(1, FilterKind::Full);
     config.slam.drop.end_trim = 0.0;
     config.slam.chain.max_corner_overshoot = f64::INFINITY;
+    config.extraction.split_distance = 0.05;
     let r = run_with(258, config);
     assert!(r.explorer.travel_replans >= 1, "no travel was planned again: the test no longer tests this");
     check_run(258, &r);

@@ -222,7 +222,7 @@ impl LogRunConfig {
     fn pipeline(&self, recorded: Option<SensorCompensation>) -> PipelineConfig {
         if let Some(compensation) = recorded {
             let slam = super::run::simulated_slam(self.slam.filter);
-            compensation.pipeline(ExtractionConfig::default(), slam, true)
+            compensation.pipeline(super::run::simulated_extraction(), slam, true)
         } else {
             PipelineConfig {
                 extraction: self.extraction.clone(),

@@ -294,6 +294,22 @@ const PARAM_RANGE_OFFSET_GAIN: &str = "smartrob_range_offset_gain";
 /// 1/gain = 20 updates (2 s at 10 Hz), slow enough that one update's clutter moves it little.
 pub const RANGE_OFFSET_GAIN: f64 = 0.05;
 
+/// The extraction settings of a simulated run (and of its recorded log's replay): the defaults,
+/// with a piece split where a reading lies 2.5 cm from its chord (and 3 σ, which then decides for
+/// all but the nearest readings) instead of 5 cm. A segment fitted across a polygon's blunt vertex
+/// (two 0.3 m faces that turn by 16° lie 4 cm from the chord at the vertex) is a ghost: within
+/// 0.10 m of the faces but more than 5° from either, seen the same way scan after scan. Chosen on
+/// the tuning runs (mixed 1–40 × run seeds 1–3: 102 → 105 of 120 meeting every floor, runs
+/// without a ghost 102 → 110; 3.5 cm gave 104, 1.5 cm 99) and measured on the held-out sets (see
+/// README, "Generated worlds"). Real logs keep 5 cm (their defaults were searched with it).
+#[must_use]
+pub fn simulated_extraction() -> ExtractionConfig {
+    ExtractionConfig { split_distance: SIMULATED_SPLIT_DISTANCE, ..ExtractionConfig::default() }
+}
+
+/// [`ExtractionConfig::split_distance`] of simulated runs, metres ([`simulated_extraction`]).
+pub const SIMULATED_SPLIT_DISTANCE: f64 = 0.025;
+
 /// The SLAM settings of a simulated run (and of its recorded log's replay): the defaults, with
 /// the EKF's drop rule on lines seen up to 4 times (not only once). Furniture and islands
 /// (small boxes, blob-shaped polygons) give segments fitted across a corner or a bend that are
@@ -333,7 +349,7 @@ impl RunConfig {
             seed,
             max_time: TimeLimit::Auto,
             sim: SimConfig::preset(Realism::Lms200),
-            extraction: ExtractionConfig::default(),
+            extraction: simulated_extraction(),
             slam: simulated_slam(filter),
             explorer: ExplorerConfig::default(),
             record: None,
