@@ -295,8 +295,8 @@ const PARAM_RANGE_OFFSET_GAIN: &str = "smartrob_range_offset_gain";
 pub const RANGE_OFFSET_GAIN: f64 = 0.05;
 
 /// The extraction settings of a simulated run (and of its recorded log's replay): the defaults,
-/// with a piece split where a reading lies 2.5 cm from its chord (and 3 σ, which then decides for
-/// all but the nearest readings) instead of 5 cm. A segment fitted across a polygon's blunt vertex
+/// with a piece split where a reading lies 2.5 cm from its chord (and 3 σ of its offset: with the
+/// LMS200's 10 mm, the larger of the two but at grazing incidence) instead of 5 cm. A segment fitted across a polygon's blunt vertex
 /// (two 0.3 m faces that turn by 16° lie 4 cm from the chord at the vertex) is a ghost: within
 /// 0.10 m of the faces but more than 5° from either, seen the same way scan after scan. Chosen on
 /// the tuning runs (mixed 1–40 × run seeds 1–3: 102 → 105 of 120 meeting every floor, runs
