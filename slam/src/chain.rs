@@ -523,8 +523,10 @@ fn junction(a: &MapLine, b: &MapLine, tolerance: f64, config: &ChainConfig, sin_
     let y = (na.x * b.line.r - nb.x * a.line.r) / det;
     let corner = Point2::new(x, y);
     let max_overshoot = config.max_corner_overshoot.max(config.corner_overshoot_offset / det.abs());
-    let near =
-        |l: &MapLine| nearest_end(l, corner, tolerance).filter(|&end| overshoot(l, end, corner) <= max_overshoot);
+    let near = |l: &MapLine| {
+        let past = past_point(l, corner);
+        nearest_of(past, tolerance).filter(|&end| past[end] <= max_overshoot)
+    };
     match (near(a), near(b)) {
         (Some(ea), Some(eb)) => Some(Junction::Corner(ea, eb)),
         (Some(_), None) if inside(b, corner) => {
@@ -537,24 +539,19 @@ fn junction(a: &MapLine, b: &MapLine, tolerance: f64, config: &ChainConfig, sin_
     }
 }
 
-/// How far end `end` of the segment runs on past `corner` (on its line), metres; negative where
-/// it falls short of it.
-fn overshoot(l: &MapLine, end: usize, corner: Point2<f64>) -> f64 {
+/// How far each end of the segment (0: `segment[0]`, the smaller abscissa, see
+/// [`MapLine::segment`]) runs on past `point` on its line, metres; negative where it falls short
+/// of it. Both are ≥ 0 when the point lies between the ends.
+fn past_point(l: &MapLine, point: Point2<f64>) -> [f64; 2] {
     let extent = SegmentExtent::of_points(l.line, l.segment[0], l.segment[1]);
-    let s = l.line.abscissa(corner);
-    // segment[0] has the smaller abscissa (see MapLine::segment).
-    if end == 0 {
-        s - extent.start
-    } else {
-        extent.end - s
-    }
+    let s = l.line.abscissa(point);
+    [s - extent.start, extent.end - s]
 }
 
 /// The point (on the line) lies between the segment's ends.
 fn inside(l: &MapLine, point: Point2<f64>) -> bool {
-    let extent = SegmentExtent::of_points(l.line, l.segment[0], l.segment[1]);
-    let s = l.line.abscissa(point);
-    extent.start <= s && s <= extent.end
+    let [a, b] = past_point(l, point);
+    a >= 0.0 && b >= 0.0
 }
 
 /// The ends of `a` and `b` that are the two faces' ends of one thin wall (see the module
@@ -640,10 +637,12 @@ fn shallow_overlaps(a: &MapLine, b: &MapLine, config: &ChainConfig) -> Vec<(usiz
 
 /// The end of the segment within `tolerance` of `corner` along the line (on either side).
 fn nearest_end(l: &MapLine, corner: Point2<f64>, tolerance: f64) -> Option<usize> {
-    let extent = SegmentExtent::of_points(l.line, l.segment[0], l.segment[1]);
-    let s = l.line.abscissa(corner);
-    let (d0, d1) = ((s - extent.start).abs(), (s - extent.end).abs());
-    // segment[0] has the smaller abscissa (see MapLine::segment).
+    nearest_of(past_point(l, corner), tolerance)
+}
+
+/// [`nearest_end`] from the ends' [`past_point`] offsets.
+fn nearest_of(past: [f64; 2], tolerance: f64) -> Option<usize> {
+    let [d0, d1] = past.map(f64::abs);
     let (end, d) = if d0 <= d1 { (0, d0) } else { (1, d1) };
     (d <= tolerance).then_some(end)
 }

@@ -594,13 +594,14 @@ impl Explorer {
         }
 
         // Something new ahead: points in front of the body where the grid knows free space.
-        let blocked_by_new = time >= self.no_wait_until
-            && scan.front_clearance < c.stop_distance + c.travel_block_margin
-            && self.new_obstacle_ahead(pose, points_in_robot, c.stop_distance + c.travel_block_margin);
-        // Something new near ahead (it may step into the way): slow down.
-        if blocked_by_new {
-            self.blocking = self.new_points_ahead(pose, points_in_robot, c.stop_distance + c.travel_block_margin);
+        let blocking = (time >= self.no_wait_until && scan.front_clearance < c.stop_distance + c.travel_block_margin)
+            .then(|| self.new_obstacle_ahead(pose, points_in_robot, c.stop_distance + c.travel_block_margin))
+            .flatten();
+        let blocked_by_new = blocking.is_some();
+        if let Some(blocking) = blocking {
+            self.blocking = blocking;
         }
+        // Something new near ahead (it may step into the way): slow down.
         let caution = self.new_obstacle_near(pose, points_in_robot);
         self.keep_keyframe(pose, points_in_robot);
         let twist = self.act(time, here, pose, moved, &scan, blocked_by_new, map);
@@ -868,34 +869,24 @@ impl Explorer {
         self.sides.observe(&map.lines, Point2::new(pose.x, pose.y), &self.points_in_map, &map.chain_config);
     }
 
-    /// True when a scan point within `reach` ahead of the body's front (within its width) lies
-    /// in a cell the grid has seen free: something that was not there before.
-    fn new_obstacle_ahead(&self, pose: Pose2, points: &[Point2<f64>], reach: f64) -> bool {
+    /// The scan points within `reach` ahead of the body's front (within its width) that lie in
+    /// cells the grid has seen free, in the map frame, when they are at least half of the points
+    /// there: something that was not there before (kept to be pinned if it stays, see
+    /// [`ExplorerConfig::pin_max_size`]). `None` when nothing new blocks the way.
+    fn new_obstacle_ahead(&self, pose: Pose2, points: &[Point2<f64>], reach: f64) -> Option<Vec<Point2<f64>>> {
         let b = self.body;
-        let mut new = 0;
+        let mut new = Vec::new();
         let mut ahead = 0;
         for p in points {
             if p.x > 0.0 && p.x - b.half_length < reach && p.y.abs() < b.half_width + self.config.front_margin {
                 ahead += 1;
-                let cell = self.grid.cell_of(pose.transform_point(*p));
-                if cell.is_some_and(|c| self.grid.seen_free_around(c, 1)) {
-                    new += 1;
+                let in_map = pose.transform_point(*p);
+                if self.grid.cell_of(in_map).is_some_and(|c| self.grid.seen_free_around(c, 1)) {
+                    new.push(in_map);
                 }
             }
         }
-        ahead > 0 && 2 * new >= ahead
-    }
-
-    /// The points of [`Explorer::new_obstacle_ahead`]'s test that lie where the grid has seen
-    /// free space, in the map frame.
-    fn new_points_ahead(&self, pose: Pose2, points: &[Point2<f64>], reach: f64) -> Vec<Point2<f64>> {
-        let b = self.body;
-        points
-            .iter()
-            .filter(|p| p.x > 0.0 && p.x - b.half_length < reach && p.y.abs() < b.half_width + self.config.front_margin)
-            .map(|p| pose.transform_point(*p))
-            .filter(|p| self.grid.cell_of(*p).is_some_and(|cell| self.grid.seen_free_around(cell, 1)))
-            .collect()
+        (ahead > 0 && 2 * new.len() >= ahead).then_some(new)
     }
 
     /// True when a scan point within the caution range ahead (and the caution half width to

@@ -326,7 +326,7 @@ pub struct DropConfig {
     /// from far gives readings spaced as widely as a door beside it, so a segment fitted there
     /// runs into the door; once a beam at a fair incidence passes where the segment's end lies,
     /// the end comes back to the last stretch no beam passes. Only in updates whose association
-    /// is healthy, on lines seen at least three times, never below 0.3 m of segment.
+    /// is healthy, on lines seen at least ten times, never below 0.3 m of segment.
     pub end_trim: f64,
 }
 
