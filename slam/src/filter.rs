@@ -474,6 +474,7 @@ impl EkfSlam {
         self.create_lines(segments, &support, &mut report, &mut touched);
         self.record_corner_links(extraction, &report);
         self.merge_touched(&touched, &mut report);
+        self.drop_vertex_bridges(&touched, &mut report);
         // The scan's beam index, built once for the drop rule and the end trim.
         let mut beams = None;
         self.drop_contradicted(extraction, &mut report, &mut beams);

@@ -737,3 +737,68 @@ fn a_fixed_noisy_loop_ends_where_it_always_did() {
         assert!((s - sum).abs() < 1e-9, "{filter}: {s}");
     }
 }
+
+/// Two faces `a_len` and `b_len` long turning by `turn_deg` at the vertex (0, 2): face A along
+/// y = 2 up to the vertex, face B on from it. Returns (A's ends, B's ends, the bridge's ends):
+/// the chord from A's far end to B's, moved halfway towards the vertex (as a least-squares fit
+/// of both faces' points lies).
+fn blunt_vertex(turn_deg: f64, a_len: f64, b_len: f64) -> [((f64, f64), (f64, f64)); 3] {
+    let t = turn_deg.to_radians();
+    let (a0, v, b1) = ((-a_len, 2.0), (0.0, 2.0), (b_len * t.cos(), 2.0 - b_len * t.sin()));
+    // Offset of the vertex from the chord, split in two.
+    let chord = Line::through(Point2::new(a0.0, a0.1), Point2::new(b1.0, b1.1)).unwrap();
+    let h = 0.5 * chord.signed_distance(Point2::new(v.0, v.1));
+    let n = chord.normal();
+    let shift = |p: (f64, f64)| (p.0 + h * n.x, p.1 + h * n.y);
+    [(a0, v), (v, b1), (shift(a0), shift(b1))]
+}
+
+fn bridge_slam(filter: FilterKind, max_turn_deg: f64) -> Slam {
+    let mut config = SlamConfig { filter, ..SlamConfig::default() };
+    config.merge.vertex_bridge_max_turn = max_turn_deg.to_radians();
+    Slam::new(config)
+}
+
+/// Regression (generated worlds, the ghost-only runs: mixed 2, 9, 15, 38): a segment fitted
+/// across the blunt vertex of two short polygon faces from afar, where the scan does not
+/// resolve the vertex, is matched scan after scan, while nearer scans make a line of each face.
+/// It is 6° from both faces and within 5 cm of them: a ghost wall. With the vertex-bridge rule
+/// it goes once both faces are map lines; a turn beyond the rule's limit, a bridge that a face
+/// does not cover, and the default configuration (rule off) keep it.
+#[test]
+fn a_segment_fitted_across_a_blunt_vertex_goes_once_both_faces_are_mapped() {
+    let pose = Pose2::IDENTITY;
+    for filter in FILTERS {
+        for (turn, max_turn, removed) in
+            [(12.0, 30.0, true), (20.0, 30.0, true), (40.0, 30.0, false), (12.0, 0.0, false)]
+        {
+            let [a, b, bridge] = blunt_vertex(turn, 0.45, 0.45);
+            let mut slam = bridge_slam(filter, max_turn);
+            let first = slam.update(&extraction(vec![seen(bridge.0, bridge.1, pose)]));
+            let bridge_id = first.new_lines[0];
+            slam.predict(&still());
+            let report = slam.update(&extraction(vec![seen(a.0, a.1, pose), seen(b.0, b.1, pose)]));
+            assert_eq!(report.new_lines.len(), 2, "{filter}, turn {turn}°: {report:?}");
+            let kept: Vec<LineId> = slam.lines().iter().map(|l| l.id).collect();
+            if removed {
+                assert_eq!(report.removed, vec![bridge_id], "{filter}, turn {turn}°: {report:?}");
+                assert!(report.changes.contains(&MapChange::Dropped(bridge_id)));
+                assert_eq!(kept, report.new_lines, "{filter}, turn {turn}°");
+            } else {
+                assert!(report.removed.is_empty(), "{filter}, turn {turn}°, limit {max_turn}°: {report:?}");
+                assert_eq!(kept.len(), 3, "{filter}, turn {turn}°");
+            }
+        }
+
+        // Where the second face is seen for only 0.3 m of the 0.7 m the bridge spans past the
+        // vertex, nothing covers the bridge's last 0.4 m (more than the merge gap): it stays.
+        let [a, _, bridge] = blunt_vertex(12.0, 0.45, 0.7);
+        let [_, b, _] = blunt_vertex(12.0, 0.45, 0.3);
+        let mut slam = bridge_slam(filter, 30.0);
+        slam.update(&extraction(vec![seen(bridge.0, bridge.1, pose)]));
+        slam.predict(&still());
+        let report = slam.update(&extraction(vec![seen(a.0, a.1, pose), seen(b.0, b.1, pose)]));
+        assert_eq!(report.new_lines.len(), 2, "{filter}: {report:?}");
+        assert!(report.removed.is_empty(), "{filter}: {report:?}");
+    }
+}

@@ -307,6 +307,15 @@ pub fn simulated_extraction() -> ExtractionConfig {
     ExtractionConfig { split_distance: SIMULATED_SPLIT_DISTANCE, ..ExtractionConfig::default() }
 }
 
+/// [`MergeConfig::vertex_bridge_max_turn`](smartrob_slam::filter::MergeConfig::vertex_bridge_max_turn)
+/// of simulated runs, radians (45°). Most ghost-only runs on generated worlds were one segment
+/// fitted across the blunt vertex of two short polygon faces (0.3–0.5 m, turning by 8–16°), seen
+/// from where the scan does not resolve the vertex, matched for tens of scans next to the two
+/// faces' own lines. Chosen on the tuning runs (mixed 1–40 × run seeds 1–3: 105 → 112 of 120
+/// meeting every floor at 20°, 114 at 30°, 116 at 45° and 60°) and measured on the held-out sets
+/// (README, "Generated worlds").
+pub const SIMULATED_VERTEX_BRIDGE_MAX_TURN: f64 = 45.0 * std::f64::consts::PI / 180.0;
+
 /// [`ExtractionConfig::split_distance`] of simulated runs, metres ([`simulated_extraction`]).
 pub const SIMULATED_SPLIT_DISTANCE: f64 = 0.025;
 
@@ -328,6 +337,10 @@ pub const SIMULATED_SPLIT_DISTANCE: f64 = 0.025;
 /// held-out sets of 200 (1–200: 174 → 175, 201–400: 163 → 174, 401–600: 176 → 173, 601–800:
 /// 170 → 174; `no_reachable_open_ends` 28 → 12 over the 800). Real logs keep it off (not
 /// searched there).
+///
+/// And the EKFs remove a map line fitted across the blunt vertex of two faces once both faces
+/// are lines of their own ([`MergeConfig::vertex_bridge_max_turn`](smartrob_slam::filter::MergeConfig::vertex_bridge_max_turn),
+/// [`SIMULATED_VERTEX_BRIDGE_MAX_TURN`]). Real logs keep it off (not searched there).
 #[must_use]
 pub fn simulated_slam(filter: FilterKind) -> SlamConfig {
     let mut slam = SlamConfig { filter, ..SlamConfig::default() };
@@ -336,6 +349,7 @@ pub fn simulated_slam(filter: FilterKind) -> SlamConfig {
         slam.drop.max_observations_repeated = 30;
         slam.drop.end_trim = 0.5;
     }
+    slam.merge.vertex_bridge_max_turn = SIMULATED_VERTEX_BRIDGE_MAX_TURN;
     slam
 }
 

@@ -266,7 +266,20 @@ pub struct MergeConfig {
     /// line and is merged into that line at once: a wrong pairing by the back door (seen on the
     /// Intel log, scans 1852–1859).
     pub new_line_joint_test: bool,
+    /// The vertex-bridge rule, radians (0: off; default): a map line whose one end lies on
+    /// one map line and whose other end lies on another (within
+    /// [`MergeConfig::duplicate_distance`] of each), the two turning by at least
+    /// [`VERTEX_BRIDGE_MIN_TURN`] and at most this angle, meeting inside it and each covering its
+    /// side of it (within [`MergeConfig::max_gap`]), with its direction between theirs, is one
+    /// segment fitted across the blunt vertex of two short faces (a scan from farther off, which
+    /// does not resolve the vertex) and is removed: the two faces describe the place. Within
+    /// 0.10 m of both faces but more than 5° from either, it would be a ghost wall.
+    pub vertex_bridge_max_turn: f64,
 }
+
+/// Smallest turn between the two faces of the vertex-bridge rule, radians (4°): below it a
+/// segment across the vertex lies within a degree or two of both.
+pub const VERTEX_BRIDGE_MIN_TURN: f64 = 4.0 * std::f64::consts::PI / 180.0;
 
 impl Default for MergeConfig {
     fn default() -> Self {
@@ -279,6 +292,7 @@ impl Default for MergeConfig {
             close_distance: 0.03,
             duplicate_distance: 0.05,
             new_line_joint_test: false,
+            vertex_bridge_max_turn: 0.0,
         }
     }
 }

@@ -5,7 +5,7 @@
 //! stretches its scan points cover.
 
 use super::beams::{seen_through, BeamIndex};
-use super::{DropConfig, EkfSlam, MapChange, RejectReason, UpdateReport};
+use super::{DropConfig, EkfSlam, MapChange, RejectReason, UpdateReport, VERTEX_BRIDGE_MIN_TURN};
 use crate::features::{Extraction, LineObservation};
 use crate::geometry::{Line, Pose2, Segment};
 use crate::map::{line_difference, Feature, LineId, MapLine, SegmentExtent};
@@ -162,6 +162,94 @@ impl EkfSlam {
             report.changes.push(MapChange::Merged { from: drop_id, into: keep_id });
             queue.push(keep_id);
         }
+    }
+
+    /// The vertex-bridge rule of [`MergeConfig::vertex_bridge_max_turn`] for the lines touched
+    /// in this update and those near them: each such line spanned by two others goes.
+    pub(super) fn drop_vertex_bridges(&mut self, touched: &[LineId], report: &mut UpdateReport) {
+        let max_turn = self.config.merge.vertex_bridge_max_turn;
+        if max_turn.is_nan() || max_turn <= VERTEX_BRIDGE_MIN_TURN || self.features.len() < 3 {
+            return;
+        }
+        let reach = self.config.merge.max_gap + self.config.merge.duplicate_distance;
+        let mut suspects: Vec<LineId> = Vec::new();
+        for id in touched {
+            let Some(a) = self.slot_of(*id) else { continue };
+            suspects.push(*id);
+            let near = (0..self.features.len())
+                .filter(|&b| b != a && segments_near(self.features[a].segment, self.features[b].segment, reach));
+            suspects.extend(near.map(|b| self.features[b].id));
+        }
+        suspects.sort();
+        suspects.dedup();
+        for id in suspects {
+            let Some(slot) = self.slot_of(id) else { continue };
+            if !self.bridges_a_vertex(slot, max_turn, reach) {
+                continue;
+            }
+            self.estimator.remove_line(slot);
+            self.features.remove(slot);
+            self.corner_links.retain(|&(a, b)| a != id && b != id);
+            report.removed.push(id);
+            report.changes.push(MapChange::Dropped(id));
+        }
+    }
+
+    /// Whether the line in `slot` is spanned by two other lines as the vertex-bridge rule says
+    /// ([`MergeConfig::vertex_bridge_max_turn`]); `reach`: how near (bounding boxes) the two
+    /// faces must be.
+    fn bridges_a_vertex(&self, slot: usize, max_turn: f64, reach: f64) -> bool {
+        let tolerance = self.config.merge.duplicate_distance;
+        let max_gap = self.config.merge.max_gap;
+        let bridge = self.estimator.line(slot);
+        let extent = self.features[slot].extent(bridge);
+        let ends = [bridge.point_at(extent.start), bridge.point_at(extent.end)];
+        let undirected = |a: Line, b: Line| line_difference(a, b).0[0].abs();
+        // Candidate faces: near lines turning by less than max_turn from the bridge, through one
+        // of its ends; (face, end index).
+        let mut faces: [Vec<usize>; 2] = [Vec::new(), Vec::new()];
+        for other in 0..self.features.len() {
+            if other == slot || !segments_near(self.features[slot].segment, self.features[other].segment, reach) {
+                continue;
+            }
+            let line = self.estimator.line(other);
+            if undirected(bridge, line) >= max_turn {
+                continue;
+            }
+            for (k, end) in ends.iter().enumerate() {
+                if line.signed_distance(*end).abs() <= tolerance {
+                    faces[k].push(other);
+                }
+            }
+        }
+        for &a in &faces[0] {
+            for &b in &faces[1] {
+                if a == b {
+                    continue;
+                }
+                let (la, lb) = (self.estimator.line(a), self.estimator.line(b));
+                let turn = undirected(la, lb);
+                if !(VERTEX_BRIDGE_MIN_TURN..=max_turn).contains(&turn)
+                    || undirected(bridge, la) >= turn
+                    || undirected(bridge, lb) >= turn
+                {
+                    continue;
+                }
+                // The vertex: inside the bridge, near its line, and each face covering its side.
+                let Some(vertex) = intersection(la, lb) else { continue };
+                let s = bridge.abscissa(vertex);
+                if bridge.signed_distance(vertex).abs() > tolerance || s <= extent.start || s >= extent.end {
+                    continue;
+                }
+                let (ea, eb) = (self.features[a].extent(bridge), self.features[b].extent(bridge));
+                let covers_start = ea.start <= extent.start + max_gap && ea.end >= s - max_gap;
+                let covers_end = eb.end >= extent.end - max_gap && eb.start <= s + max_gap;
+                if covers_start && covers_end {
+                    return true;
+                }
+            }
+        }
+        false
     }
 
     /// The duplicate rule of [`MergeConfig::duplicate_distance`]: `b` is a worse estimate of
@@ -430,6 +518,17 @@ fn seen_through_from_tip(
     } else {
         0.0
     }
+}
+
+/// Where two lines cross (`None` when they are parallel to within 1e-9).
+fn intersection(a: Line, b: Line) -> Option<Point2<f64>> {
+    let det = (b.alpha - a.alpha).sin();
+    if det.abs() < 1e-9 {
+        return None;
+    }
+    // x cos α + y sin α = r for both lines.
+    let (ca, sa, cb, sb) = (a.alpha.cos(), a.alpha.sin(), b.alpha.cos(), b.alpha.sin());
+    Some(Point2::new((a.r * sb - b.r * sa) / det, (b.r * ca - a.r * cb) / det))
 }
 
 /// The bounding boxes of two segments, grown by `reach`, overlap.
