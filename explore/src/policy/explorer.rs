@@ -114,6 +114,15 @@ pub struct ExplorerConfig {
     /// Distance the robot must travel along a contour before meeting its own trail again can
     /// close it, m (default 2.5).
     pub leave_distance: f64,
+    /// Wall following ends once the map has been finished (every chain closed, no open end
+    /// left) for this much following, m (default 10), instead of going on round the contour
+    /// until the robot meets its trail: the outer contour of a floor runs through every room,
+    /// and on generated worlds a run whose map was finished on the way to an open end, which
+    /// then closed, followed on for hundreds of metres and ended `timeout` (mixed 149, 170, 245
+    /// at b2dca43). The 10 m let the map settle: ending at once left a ghost that later scans
+    /// remove in 2 of the tuning runs (mixed 1–40 × run seeds 1–3: 116 → 114 of 120 meeting
+    /// every floor; 10 m and 25 m: 117).
+    pub finish_distance: f64,
     /// Distance to the earlier trail that counts as having come round, m (default 0.35).
     pub return_distance: f64,
     /// Spacing of the remembered trail, m (default 0.2).
@@ -290,6 +299,7 @@ impl Default for ExplorerConfig {
             min_clearance_margin: 0.04,
             soft_clearance: 0.75,
             leave_distance: 2.5,
+            finish_distance: 10.0,
             return_distance: 0.35,
             trail_spacing: 0.2,
             max_follow_length: 400.0,
@@ -464,6 +474,10 @@ pub struct Explorer {
     side: Side,
     /// Open ends already followed again with the other side.
     retried: Vec<Point2<f64>>,
+    /// Distance followed since the map was first seen finished (every chain closed, no open end
+    /// left) at a trail point, negative while it was unfinished at the last one:
+    /// [`ExplorerConfig::finish_distance`].
+    followed_finished: f64,
 }
 
 impl Explorer {
@@ -491,6 +505,7 @@ impl Explorer {
             blacklist: Vec::new(),
             side: config.side,
             retried: Vec::new(),
+            followed_finished: -1.0,
         }
     }
 
@@ -683,7 +698,23 @@ impl Explorer {
             Mode::Follow { joined, travelled, trail, target } => {
                 *travelled += moved;
                 let mut came_round = false;
+                if self.followed_finished >= 0.0 {
+                    self.followed_finished += moved;
+                }
                 if trail.last().is_none_or(|(p, _)| (here - p).norm() > c.trail_spacing) {
+                    // Every chain closed and no open end anywhere: the map is finished (looked
+                    // at once per trail point). Following on round the contour (the outer one
+                    // of a floor runs through every room) only waits for the trail; after
+                    // `finish_distance` the run ends.
+                    let chains = map.chains_with(&self.sides);
+                    let finished = chains.iter().all(|ch| ch.closed) && open_ends(chains).next().is_none();
+                    if !finished {
+                        self.followed_finished = -1.0;
+                    } else if self.followed_finished < 0.0 {
+                        self.followed_finished = 0.0;
+                    } else if self.followed_finished > c.finish_distance {
+                        return self.choose_next(time, map);
+                    }
                     // The contour is closed once the robot meets the trail it left at least
                     // `leave_distance` of travel ago: wall following has come round.
                     let horizon = *travelled - c.leave_distance;
@@ -1328,6 +1359,11 @@ mod tests {
     /// A 4 × 4 m room of four walls seen 50 times each, corner-linked (one closed chain), with
     /// `extra` lines on top.
     fn closed_room(extra: &[(u32, [f64; 4], u32)]) -> MapSnapshot {
+        closed_room_at(Pose2::new(0.0, 0.0, 0.0), extra)
+    }
+
+    /// [`closed_room`] with the robot at `pose`.
+    fn closed_room_at(pose: Pose2, extra: &[(u32, [f64; 4], u32)]) -> MapSnapshot {
         let line = |id: u32, [ax, ay, bx, by]: [f64; 4], observations: u32| {
             let (a, b) = (Point2::new(ax, ay), Point2::new(bx, by));
             let l = smartrob_slam::Line::through(a, b).unwrap();
@@ -1350,7 +1386,40 @@ mod tests {
         lines.extend(extra.iter().map(|&(id, ends, n)| line(id, ends, n)));
         let id = smartrob_slam::map::LineId;
         let links = vec![(id(0), id(1)), (id(1), id(2)), (id(2), id(3)), (id(0), id(3))];
-        MapSnapshot::new(Pose2::new(0.0, 0.0, 0.0), Matrix3::identity() * 1e-6, lines, links, ChainConfig::default())
+        MapSnapshot::new(pose, Matrix3::identity() * 1e-6, lines, links, ChainConfig::default())
+    }
+
+    /// Following a contour whose trail the robot never meets again: once the map is finished
+    /// (every chain closed, no open end) the run ends after `finish_distance` of following, not
+    /// before; with an open end left (a free-standing wall seen from one side) it follows on.
+    #[test]
+    fn following_ends_once_the_map_has_been_finished_for_the_finish_distance() {
+        let config = ExplorerConfig::default();
+        let wall = [(7, [0.5, 1.0, 1.5, 1.0], 50)];
+        for (extra, ends) in [(&[][..], true), (&wall[..], false)] {
+            let mut explorer = explorer(config);
+            let start = Point2::new(-1.0, 0.0);
+            explorer.mode = Mode::Follow { joined: start, travelled: 0.0, trail: vec![(start, 0.0)], target: None };
+            let mut ended_at = None;
+            for k in 0..600 {
+                // 0.05 m per step along y = 0, away from the trail's start.
+                let x = -1.0 + 0.05 * f64::from(k);
+                let map = closed_room_at(Pose2::new(x, 0.0, 0.0), extra);
+                explorer.step(10.0 + 0.1 * f64::from(k), false, &[], &map);
+                if explorer.ended().is_some() {
+                    ended_at = Some(x + 1.0);
+                    break;
+                }
+            }
+            if ends {
+                let followed = ended_at.expect("the run ends once the map is finished");
+                assert_eq!(explorer.ended(), Some(EndReason::AllChainsClosed));
+                let window = config.finish_distance..config.finish_distance + 2.0 * config.trail_spacing;
+                assert!(window.contains(&followed), "ended after {followed:.2} m of following");
+            } else {
+                assert_eq!(ended_at, None, "an open end is left: the robot follows on");
+            }
+        }
     }
 
     /// Every chain closed: with no young line the run ends at once; with a line seen once
