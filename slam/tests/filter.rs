@@ -763,16 +763,24 @@ fn bridge_slam(filter: FilterKind, max_turn_deg: f64) -> Slam {
 /// across the blunt vertex of two short polygon faces from afar, where the scan does not
 /// resolve the vertex, is matched scan after scan, while nearer scans make a line of each face.
 /// It is 6° from both faces and within 5 cm of them: a ghost wall. With the vertex-bridge rule
-/// it goes once both faces are map lines; a turn beyond the rule's limit, a bridge that a face
-/// does not cover, and the default configuration (rule off) keep it.
+/// it goes once both faces are map lines; a turn beyond the rule's limit, a bridge within 4° of
+/// one face, a bridge that a face does not cover, and the default configuration (rule off) keep
+/// it.
 #[test]
 fn a_segment_fitted_across_a_blunt_vertex_goes_once_both_faces_are_mapped() {
     let pose = Pose2::IDENTITY;
     for filter in FILTERS {
-        for (turn, max_turn, removed) in
-            [(12.0, 30.0, true), (20.0, 30.0, true), (40.0, 30.0, false), (12.0, 0.0, false)]
-        {
-            let [a, b, bridge] = blunt_vertex(turn, 0.45, 0.45);
+        // (turn, face lengths, the rule's limit, removed): the last but one bridge lies 2° from
+        // its long face, which it stands for.
+        let cases = [
+            (12.0, [0.45, 0.45], 30.0, true),
+            (20.0, [0.45, 0.45], 30.0, true),
+            (40.0, [0.45, 0.45], 30.0, false),
+            (12.0, [1.5, 0.3], 30.0, false),
+            (12.0, [0.45, 0.45], 0.0, false),
+        ];
+        for (turn, [a_len, b_len], max_turn, removed) in cases {
+            let [a, b, bridge] = blunt_vertex(turn, a_len, b_len);
             let mut slam = bridge_slam(filter, max_turn);
             let first = slam.update(&extraction(vec![seen(bridge.0, bridge.1, pose)]));
             let bridge_id = first.new_lines[0];

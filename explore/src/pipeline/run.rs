@@ -312,8 +312,10 @@ pub fn simulated_extraction() -> ExtractionConfig {
 /// fitted across the blunt vertex of two short polygon faces (0.3–0.5 m, turning by 8–16°), seen
 /// from where the scan does not resolve the vertex, matched for tens of scans next to the two
 /// faces' own lines. Chosen on the tuning runs (mixed 1–40 × run seeds 1–3: 105 → 112 of 120
-/// meeting every floor at 20°, 114 at 30°, 116 at 45° and 60°) and measured on the held-out sets
-/// (README, "Generated worlds").
+/// meeting every floor at 20°, 114 at 30°, 116 at 45° and 60°, before the rule's least offset
+/// from each face, [`VERTEX_BRIDGE_MIN_OFFSET`](smartrob_slam::filter::VERTEX_BRIDGE_MIN_OFFSET);
+/// 117 with it and the explorer's finish distance) and measured on the held-out sets (README,
+/// "Generated worlds").
 pub const SIMULATED_VERTEX_BRIDGE_MAX_TURN: f64 = 45.0 * std::f64::consts::PI / 180.0;
 
 /// [`ExtractionConfig::split_distance`] of simulated runs, metres ([`simulated_extraction`]).

@@ -268,18 +268,23 @@ pub struct MergeConfig {
     pub new_line_joint_test: bool,
     /// The vertex-bridge rule, radians (0: off; default): a map line whose one end lies on
     /// one map line and whose other end lies on another (within
-    /// [`MergeConfig::duplicate_distance`] of each), the two turning by at least
-    /// [`VERTEX_BRIDGE_MIN_TURN`] and at most this angle, meeting inside it and each covering its
-    /// side of it (within [`MergeConfig::max_gap`]), with its direction between theirs, is one
-    /// segment fitted across the blunt vertex of two short faces (a scan from farther off, which
-    /// does not resolve the vertex) and is removed: the two faces describe the place. Within
-    /// 0.10 m of both faces but more than 5° from either, it would be a ghost wall.
+    /// [`MergeConfig::duplicate_distance`] of each), the two turning by at most this angle,
+    /// meeting inside it and each covering its side of it (within [`MergeConfig::max_gap`]),
+    /// with its direction between theirs and at least [`VERTEX_BRIDGE_MIN_OFFSET`] from each, is
+    /// one segment fitted across the blunt vertex of two short faces (a scan from farther off,
+    /// which does not resolve the vertex) and is removed: the two faces describe the place.
+    /// Within 0.10 m of both faces but more than 5° from either, it would be a ghost wall.
     pub vertex_bridge_max_turn: f64,
 }
 
-/// Smallest turn between the two faces of the vertex-bridge rule, radians (4°): below it a
-/// segment across the vertex lies within a degree or two of both.
-pub const VERTEX_BRIDGE_MIN_TURN: f64 = 4.0 * std::f64::consts::PI / 180.0;
+/// Least angle between a vertex bridge and each of its two faces, radians (4°): a line closer
+/// to one face stands for that face (the metrics match within 5°), and is kept. Without it the
+/// rule removed thousands of lines a run on building maps imported at one pixel's tolerance,
+/// lines fitted along walls whose pixel-traced edges zigzag by a few degrees, and the pose was
+/// lost more often (g4s_office and intel imported with the defaults, seeds 1–2: mean precision
+/// 0.53 without the rule, 0.26 with it and no such limit, 0.50 with 4°); on the generated
+/// tuning runs it changes nothing (117 of 120 meeting every floor either way).
+pub const VERTEX_BRIDGE_MIN_OFFSET: f64 = 4.0 * std::f64::consts::PI / 180.0;
 
 impl Default for MergeConfig {
     fn default() -> Self {

@@ -5,7 +5,7 @@
 //! stretches its scan points cover.
 
 use super::beams::{seen_through, BeamIndex};
-use super::{DropConfig, EkfSlam, MapChange, RejectReason, UpdateReport, VERTEX_BRIDGE_MIN_TURN};
+use super::{DropConfig, EkfSlam, MapChange, RejectReason, UpdateReport, VERTEX_BRIDGE_MIN_OFFSET};
 use crate::features::{Extraction, LineObservation};
 use crate::geometry::{Line, Pose2, Segment};
 use crate::map::{line_difference, Feature, LineId, MapLine, SegmentExtent};
@@ -168,7 +168,7 @@ impl EkfSlam {
     /// in this update and those near them: each such line spanned by two others goes.
     pub(super) fn drop_vertex_bridges(&mut self, touched: &[LineId], report: &mut UpdateReport) {
         let max_turn = self.config.merge.vertex_bridge_max_turn;
-        if max_turn.is_nan() || max_turn <= VERTEX_BRIDGE_MIN_TURN || self.features.len() < 3 {
+        if max_turn.is_nan() || max_turn <= 2.0 * VERTEX_BRIDGE_MIN_OFFSET || self.features.len() < 3 {
             return;
         }
         let reach = self.config.merge.max_gap + self.config.merge.duplicate_distance;
@@ -229,10 +229,8 @@ impl EkfSlam {
                 }
                 let (la, lb) = (self.estimator.line(a), self.estimator.line(b));
                 let turn = undirected(la, lb);
-                if !(VERTEX_BRIDGE_MIN_TURN..=max_turn).contains(&turn)
-                    || undirected(bridge, la) >= turn
-                    || undirected(bridge, lb) >= turn
-                {
+                let (off_a, off_b) = (undirected(bridge, la), undirected(bridge, lb));
+                if turn > max_turn || off_a >= turn || off_b >= turn || off_a.min(off_b) < VERTEX_BRIDGE_MIN_OFFSET {
                     continue;
                 }
                 // The vertex: inside the bridge, near its line, and each face covering its side.
