@@ -202,20 +202,28 @@ impl EkfSlam {
         let tolerance = self.config.merge.duplicate_distance;
         let max_gap = self.config.merge.max_gap;
         let bridge = self.estimator.line(slot);
+        let undirected = |a: Line, b: Line| line_difference(a, b).0[0].abs();
+        // Candidate faces: near lines that turn from the bridge by less than the limit and by
+        // at least the offset (a line closer than that, a collinear piece of the same wall, is
+        // no face). Two at least, or no trigonometry is spent on the bridge's ends.
+        let candidates: Vec<(usize, Line)> = (0..self.features.len())
+            .filter(|&other| {
+                other != slot && segments_near(self.features[slot].segment, self.features[other].segment, reach)
+            })
+            .map(|other| (other, self.estimator.line(other)))
+            .filter(|&(_, line)| {
+                let off = undirected(bridge, line);
+                off < max_turn && off >= VERTEX_BRIDGE_MIN_OFFSET
+            })
+            .collect();
+        if candidates.len() < 2 {
+            return false;
+        }
         let extent = self.features[slot].extent(bridge);
         let ends = [bridge.point_at(extent.start), bridge.point_at(extent.end)];
-        let undirected = |a: Line, b: Line| line_difference(a, b).0[0].abs();
-        // Candidate faces: near lines turning by less than max_turn from the bridge, through one
-        // of its ends; (face, end index).
+        // The candidates through one of the bridge's ends; (face, end index).
         let mut faces: [Vec<usize>; 2] = [Vec::new(), Vec::new()];
-        for other in 0..self.features.len() {
-            if other == slot || !segments_near(self.features[slot].segment, self.features[other].segment, reach) {
-                continue;
-            }
-            let line = self.estimator.line(other);
-            if undirected(bridge, line) >= max_turn {
-                continue;
-            }
+        for &(other, line) in &candidates {
             for (k, end) in ends.iter().enumerate() {
                 if line.signed_distance(*end).abs() <= tolerance {
                     faces[k].push(other);
