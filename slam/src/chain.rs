@@ -514,14 +514,11 @@ enum Junction {
 /// [`ChainConfig::corner_tolerance`] of an end of one and inside the other.
 fn junction(a: &MapLine, b: &MapLine, tolerance: f64, config: &ChainConfig, sin_min_angle: f64) -> Option<Junction> {
     let tee_tolerance = config.corner_tolerance;
-    let (na, nb) = (a.line.normal(), b.line.normal());
-    let det = na.x * nb.y - na.y * nb.x; // sin of the angle between the lines
+    // det: the sine of the angle between the lines.
+    let (corner, det) = a.line.intersection(b.line)?;
     if det.abs() < sin_min_angle {
         return None;
     }
-    let x = (a.line.r * nb.y - b.line.r * na.y) / det;
-    let y = (na.x * b.line.r - nb.x * a.line.r) / det;
-    let corner = Point2::new(x, y);
     let max_overshoot = config.max_corner_overshoot.max(config.corner_overshoot_offset / det.abs());
     let near = |l: &MapLine| {
         let past = past_point(l, corner);

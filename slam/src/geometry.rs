@@ -263,6 +263,20 @@ impl Line {
         (Line::new(alpha, r), LineTransformJacobians { wrt_pose, wrt_line })
     }
 
+    /// Where this line crosses `other`, with the sine of the angle from this line's normal to
+    /// `other`'s (its sign says which way `other` turns); `None` for parallel lines.
+    #[must_use]
+    pub fn intersection(self, other: Line) -> Option<(Point2<f64>, f64)> {
+        let (na, nb) = (self.normal(), other.normal());
+        let det = na.x * nb.y - na.y * nb.x;
+        if det == 0.0 {
+            return None;
+        }
+        let x = (self.r * nb.y - other.r * na.y) / det;
+        let y = (na.x * other.r - nb.x * self.r) / det;
+        Some((Point2::new(x, y), det))
+    }
+
     /// The difference `self − other` as (wrapped Δα, Δr), for innovations.
     #[must_use]
     pub fn difference(self, other: Line) -> Vector2<f64> {
@@ -426,6 +440,18 @@ mod tests {
         Pose2 { x: 4.0, y: 3.0, phi: -2.5 },
         Pose2 { x: 0.0, y: 0.0, phi: 0.0 },
     ];
+
+    #[test]
+    fn lines_cross_where_both_pass_and_parallel_lines_do_not() {
+        // x = 2 and the line through (0, 1) and (1, 2) (y = x + 1) cross at (2, 3).
+        let vertical = Line::new(0.0, 2.0);
+        let diagonal = Line::through(Point2::new(0.0, 1.0), Point2::new(1.0, 2.0)).unwrap();
+        let (p, sine) = vertical.intersection(diagonal).expect("they cross");
+        assert!((p - Point2::new(2.0, 3.0)).norm() < 1e-12, "{p}");
+        assert!(vertical.signed_distance(p).abs() < 1e-12 && diagonal.signed_distance(p).abs() < 1e-12);
+        assert!((sine.abs() - std::f64::consts::FRAC_1_SQRT_2).abs() < 1e-12, "45° apart: {sine}");
+        assert_eq!(vertical.intersection(Line::new(0.0, 5.0)), None);
+    }
 
     #[test]
     fn wrap_angle_lands_in_half_open_interval() {

@@ -475,9 +475,9 @@ pub struct Explorer {
     /// Open ends already followed again with the other side.
     retried: Vec<Point2<f64>>,
     /// Distance followed since the map was first seen finished (every chain closed, no open end
-    /// left) at a trail point, negative while it was unfinished at the last one:
-    /// [`ExplorerConfig::finish_distance`].
-    followed_finished: f64,
+    /// left) at a trail point; `None` while it was unfinished at the last one
+    /// ([`ExplorerConfig::finish_distance`]).
+    followed_finished: Option<f64>,
 }
 
 impl Explorer {
@@ -505,7 +505,7 @@ impl Explorer {
             blacklist: Vec::new(),
             side: config.side,
             retried: Vec::new(),
-            followed_finished: -1.0,
+            followed_finished: None,
         }
     }
 
@@ -698,8 +698,8 @@ impl Explorer {
             Mode::Follow { joined, travelled, trail, target } => {
                 *travelled += moved;
                 let mut came_round = false;
-                if self.followed_finished >= 0.0 {
-                    self.followed_finished += moved;
+                if let Some(followed) = &mut self.followed_finished {
+                    *followed += moved;
                 }
                 if trail.last().is_none_or(|(p, _)| (here - p).norm() > c.trail_spacing) {
                     // Every chain closed and no open end anywhere: the map is finished (looked
@@ -708,12 +708,11 @@ impl Explorer {
                     // `finish_distance` the run ends.
                     let chains = map.chains_with(&self.sides);
                     let finished = chains.iter().all(|ch| ch.closed) && open_ends(chains).next().is_none();
-                    if !finished {
-                        self.followed_finished = -1.0;
-                    } else if self.followed_finished < 0.0 {
-                        self.followed_finished = 0.0;
-                    } else if self.followed_finished > c.finish_distance {
-                        return self.choose_next(time, map);
+                    match self.followed_finished {
+                        _ if !finished => self.followed_finished = None,
+                        None => self.followed_finished = Some(0.0),
+                        Some(followed) if followed > c.finish_distance => return self.choose_next(time, map),
+                        Some(_) => {}
                     }
                     // The contour is closed once the robot meets the trail it left at least
                     // `leave_distance` of travel ago: wall following has come round.

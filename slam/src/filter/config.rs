@@ -282,7 +282,8 @@ pub struct MergeConfig {
 /// rule removed thousands of lines a run on building maps imported at one pixel's tolerance,
 /// lines fitted along walls whose pixel-traced edges zigzag by a few degrees, and the pose was
 /// lost more often (g4s_office and intel imported with the defaults, seeds 1–2: mean precision
-/// 0.53 without the rule, 0.26 with it and no such limit, 0.50 with 4°); on the generated
+/// 0.53 without the rule, at a3c6d4b; 0.26 with it and no such limit; 0.50 with 4°, and the
+/// explorer's finish distance); on the generated
 /// tuning runs it changes nothing (117 of 120 meeting every floor either way).
 pub const VERTEX_BRIDGE_MIN_OFFSET: f64 = 4.0 * std::f64::consts::PI / 180.0;
 

@@ -164,6 +164,17 @@ impl EkfSlam {
         }
     }
 
+    /// Removes the line in `slot` from the state, with its corner links, and reports it
+    /// dropped.
+    fn remove_line(&mut self, slot: usize, report: &mut UpdateReport) {
+        let id = self.features[slot].id;
+        self.estimator.remove_line(slot);
+        self.features.remove(slot);
+        self.corner_links.retain(|&(a, b)| a != id && b != id);
+        report.removed.push(id);
+        report.changes.push(MapChange::Dropped(id));
+    }
+
     /// The vertex-bridge rule of [`MergeConfig::vertex_bridge_max_turn`] for the lines touched
     /// in this update and those near them: each such line spanned by two others goes.
     pub(super) fn drop_vertex_bridges(&mut self, touched: &[LineId], report: &mut UpdateReport) {
@@ -187,11 +198,7 @@ impl EkfSlam {
             if !self.bridges_a_vertex(slot, max_turn, reach) {
                 continue;
             }
-            self.estimator.remove_line(slot);
-            self.features.remove(slot);
-            self.corner_links.retain(|&(a, b)| a != id && b != id);
-            report.removed.push(id);
-            report.changes.push(MapChange::Dropped(id));
+            self.remove_line(slot, report);
         }
     }
 
@@ -206,43 +213,39 @@ impl EkfSlam {
         // Candidate faces: near lines that turn from the bridge by less than the limit and by
         // at least the offset (a line closer than that, a collinear piece of the same wall, is
         // no face). Two at least, or no trigonometry is spent on the bridge's ends.
-        let candidates: Vec<(usize, Line)> = (0..self.features.len())
+        let candidates: Vec<(usize, Line, f64)> = (0..self.features.len())
             .filter(|&other| {
                 other != slot && segments_near(self.features[slot].segment, self.features[other].segment, reach)
             })
-            .map(|other| (other, self.estimator.line(other)))
-            .filter(|&(_, line)| {
-                let off = undirected(bridge, line);
-                off < max_turn && off >= VERTEX_BRIDGE_MIN_OFFSET
+            .map(|other| {
+                let line = self.estimator.line(other);
+                (other, line, undirected(bridge, line))
             })
+            .filter(|&(_, _, off)| off < max_turn && off >= VERTEX_BRIDGE_MIN_OFFSET)
             .collect();
         if candidates.len() < 2 {
             return false;
         }
         let extent = self.features[slot].extent(bridge);
         let ends = [bridge.point_at(extent.start), bridge.point_at(extent.end)];
-        // The candidates through one of the bridge's ends; (face, end index).
-        let mut faces: [Vec<usize>; 2] = [Vec::new(), Vec::new()];
-        for &(other, line) in &candidates {
+        // The candidates through each of the bridge's ends: (slot, line, offset from the bridge).
+        let mut faces: [Vec<(usize, Line, f64)>; 2] = [Vec::new(), Vec::new()];
+        for &(other, line, off) in &candidates {
             for (k, end) in ends.iter().enumerate() {
                 if line.signed_distance(*end).abs() <= tolerance {
-                    faces[k].push(other);
+                    faces[k].push((other, line, off));
                 }
             }
         }
-        for &a in &faces[0] {
-            for &b in &faces[1] {
-                if a == b {
-                    continue;
-                }
-                let (la, lb) = (self.estimator.line(a), self.estimator.line(b));
+        for &(a, la, off_a) in &faces[0] {
+            for &(b, lb, off_b) in &faces[1] {
+                // The bridge's direction lies between the faces'.
                 let turn = undirected(la, lb);
-                let (off_a, off_b) = (undirected(bridge, la), undirected(bridge, lb));
-                if turn > max_turn || off_a >= turn || off_b >= turn || off_a.min(off_b) < VERTEX_BRIDGE_MIN_OFFSET {
+                if a == b || turn > max_turn || off_a >= turn || off_b >= turn {
                     continue;
                 }
                 // The vertex: inside the bridge, near its line, and each face covering its side.
-                let Some(vertex) = intersection(la, lb) else { continue };
+                let Some((vertex, _)) = la.intersection(lb) else { continue };
                 let s = bridge.abscissa(vertex);
                 if bridge.signed_distance(vertex).abs() > tolerance || s <= extent.start || s >= extent.end {
                     continue;
@@ -381,11 +384,7 @@ impl EkfSlam {
                 f.contradicted >= rule.repeat
             };
             if gone {
-                self.estimator.remove_line(slot);
-                self.features.remove(slot);
-                self.corner_links.retain(|&(a, b)| a != id && b != id);
-                report.removed.push(id);
-                report.changes.push(MapChange::Dropped(id));
+                self.remove_line(slot, report);
             }
         }
     }
@@ -524,17 +523,6 @@ fn seen_through_from_tip(
     } else {
         0.0
     }
-}
-
-/// Where two lines cross (`None` when they are parallel to within 1e-9).
-fn intersection(a: Line, b: Line) -> Option<Point2<f64>> {
-    let det = (b.alpha - a.alpha).sin();
-    if det.abs() < 1e-9 {
-        return None;
-    }
-    // x cos α + y sin α = r for both lines.
-    let (ca, sa, cb, sb) = (a.alpha.cos(), a.alpha.sin(), b.alpha.cos(), b.alpha.sin());
-    Some(Point2::new((a.r * sb - b.r * sa) / det, (b.r * ca - a.r * cb) / det))
 }
 
 /// The bounding boxes of two segments, grown by `reach`, overlap.
