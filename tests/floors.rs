@@ -51,6 +51,26 @@ fn full_ekf_explores_and_closes_every_bundled_world() {
     assert!(failures.is_empty(), "runs below the floors:\n{}", failures.join("\n"));
 }
 
+/// big_hall's start sees only islands 6–8 m away: driving off at once, the map's heading came out
+/// 0.37° off at seed 3 and 0.35° at seed 5 (ATE 0.082 and 0.053 m at a662360), and the chattering
+/// turn command of the wall follower (the nearest single reading's bearing) made the wheels slip
+/// by 1% along the walls. Now the robot stands still until the map fixes its heading
+/// (`ExplorerConfig::still_time`) and steers by the readings near the nearest one
+/// (`ExplorerConfig::nearest_band`).
+#[test]
+fn big_hall_fixes_its_heading_before_it_drives_off_and_meets_the_floors() {
+    let mut failures = Vec::new();
+    for seed in [3, 5] {
+        let run = explore("big_hall", seed, FilterKind::Full);
+        let (line, met) = against_floors(&format!("big_hall seed {seed}"), &run);
+        println!("{line}");
+        if !met {
+            failures.push(format!("{line}\n{}", wall_report(&run)));
+        }
+    }
+    assert!(failures.is_empty(), "runs below the floors:\n{}", failures.join("\n"));
+}
+
 #[test]
 fn narrow_door_closes_both_jambs_of_its_thick_wall() {
     // Seeds 1 and 3 once ended `no_reachable_open_ends` with every wall mapped: each face of the

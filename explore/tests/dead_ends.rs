@@ -82,11 +82,14 @@ fn a_hall_corner_beyond_the_scanners_range_is_reached_mixed_52() {
 /// `stuck` with recall 0.45 at 142da42. Now it backs away, sets aside the open end it was after
 /// and goes to another; the floor is explored and every chain closes. Found on mixed 201–400.
 /// Run as found, with the extractor's split at 5 cm (simulated runs split at 2.5 cm since; then
-/// the robot takes other paths and never gets wedged).
+/// the robot takes other paths and never gets wedged), without the nearest point's band
+/// (`ExplorerConfig::nearest_band`) and the start's still time (`ExplorerConfig::still_time`).
 #[test]
 fn a_robot_wedged_on_the_spot_gets_out_and_closes_every_chain_mixed_250() {
     let mut config = RunConfig { incidence_model: Some(false), ..RunConfig::new(1, FilterKind::Full) };
     config.extraction.split_distance = 0.05;
+    config.explorer.nearest_band = 0.0;
+    config.explorer.still_time = 0.0;
     let r = run_with(250, config);
     assert!(r.explorer.stuck_recoveries >= 1, "the robot was never stuck: the test no longer tests this");
     check_run(250, &r);
@@ -101,8 +104,9 @@ fn a_robot_wedged_on_the_spot_gets_out_and_closes_every_chain_mixed_250() {
 /// without the map's end trim (`DropConfig::end_trim`; with it the robot takes another way and
 /// no travel is stopped there), without the corner's overshoot limit
 /// (`ChainConfig::max_corner_overshoot`), without the vertex-bridge rule
-/// (`MergeConfig::vertex_bridge_max_turn`) and with the extractor's split at 5 cm (now 2.5 cm in
-/// simulated runs).
+/// (`MergeConfig::vertex_bridge_max_turn`), without the nearest point's band
+/// (`ExplorerConfig::nearest_band`) and the start's still time (`ExplorerConfig::still_time`),
+/// and with the extractor's split at 5 cm (now 2.5 cm in simulated runs).
 #[test]
 fn a_travel_stopped_at_a_door_the_body_does_not_clear_takes_a_wider_way_in_mixed_258() {
     // Without the trim but with the overshoot limit a face that runs 0.35 m on into a door is
@@ -112,6 +116,8 @@ fn a_travel_stopped_at_a_door_the_body_does_not_clear_takes_a_wider_way_in_mixed
     config.slam.chain.max_corner_overshoot = f64::INFINITY;
     config.slam.merge.vertex_bridge_max_turn = 0.0;
     config.extraction.split_distance = 0.05;
+    config.explorer.nearest_band = 0.0;
+    config.explorer.still_time = 0.0;
     let r = run_with(258, config);
     assert!(r.explorer.travel_replans >= 1, "no travel was planned again: the test no longer tests this");
     check_run(258, &r);

@@ -24,7 +24,7 @@
 
 use crate::policy::grid::OccupancyGrid;
 use crate::policy::snapshot::MapSnapshot;
-use nalgebra::Point2;
+use nalgebra::{Point2, Vector2};
 use serde::Serialize;
 use smartrob_sim::RobotConfig;
 use smartrob_slam::chain::{Chain, OpenEnd, SideCoverage};
@@ -123,6 +123,18 @@ pub struct ExplorerConfig {
     /// remove in 2 of the tuning runs (mixed 1–40 × run seeds 1–3: 116 → 114 of 120 meeting
     /// every floor; 10 m and 25 m: 117).
     pub finish_distance: f64,
+    /// At the start of a run the robot stands still until its map's lines fix the map's heading
+    /// to [`ExplorerConfig::still_heading_sigma`], for at most this long, s (default 2). The
+    /// start pose is the map's frame, and the first lines fix the map's heading for the whole
+    /// run; the scans of a standing robot refine them at no odometry cost. In the bundled rooms
+    /// the first scan fixes it to 0.02–0.04° and the robot drives off at once; in big_hall,
+    /// whose islands stand 6–8 m from the start, to 0.29°, and driving off at once left the map
+    /// 0.25–0.37° off in 4 of 20 seeds (2σ of the filter's own heading σ there, 0.14°): 6–8 cm
+    /// at the far walls, ATE above 0.05 m. With 2 s, none of seeds 1–20.
+    pub still_time: f64,
+    /// The σ of the map's heading ([`MapSnapshot::heading_sigma`]) below which the robot drives
+    /// off before the still time is up, rad (default 0.05°).
+    pub still_heading_sigma: f64,
     /// Distance to the earlier trail that counts as having come round, m (default 0.35).
     pub return_distance: f64,
     /// Spacing of the remembered trail, m (default 0.2).
@@ -185,6 +197,15 @@ pub struct ExplorerConfig {
     pub side_ahead_angle: f64,
     /// ... and behind, points within this of straight back are ignored, rad (default 0.2).
     pub side_behind_angle: f64,
+    /// The bearing of the nearest point on the followed side is the mean direction of the side
+    /// points within this of the nearest distance (and as near the nearest point as a flat
+    /// wall's points in the band lie to each other), m (default 0.02, 2σ of the LMS200's range
+    /// noise; 0: the nearest point's own bearing). On a flat wall 0.7 m away the beams 10° off
+    /// abeam read only 1.5% (11 mm) farther, so the nearest single reading jumped by ±10° from
+    /// scan to scan with the range noise, the turn command with it (±0.3 rad/s), and the wheels'
+    /// slip, which grows with their acceleration, made the odometry over-read the travel by 1%
+    /// along big_hall's walls (10 cm in 10 m, seen by the filter as 1.3 cm of random error).
+    pub nearest_band: f64,
     /// Narrow places: the free width across the robot (nearest points abeam on both sides) is
     /// measured within ± this of abeam, rad (default 40°).
     pub abeam_angle: f64,
@@ -300,6 +321,8 @@ impl Default for ExplorerConfig {
             soft_clearance: 0.75,
             leave_distance: 2.5,
             finish_distance: 10.0,
+            still_time: 2.0,
+            still_heading_sigma: 0.05f64.to_radians(),
             return_distance: 0.35,
             trail_spacing: 0.2,
             max_follow_length: 400.0,
@@ -325,6 +348,7 @@ impl Default for ExplorerConfig {
             side_range: 2.5,
             side_ahead_angle: 30f64.to_radians(),
             side_behind_angle: 0.2,
+            nearest_band: 0.02,
             abeam_angle: 40f64.to_radians(),
             min_side_margin: 0.1,
             narrow_width: 0.8,
@@ -456,6 +480,8 @@ pub struct Explorer {
     /// (`narrow_front`), until it is clear with the front margin again.
     turning_since: Option<f64>,
     narrow_front: bool,
+    /// Standing still at the start ([`ExplorerConfig::still_time`]).
+    standing: bool,
     /// No new wait before this time (after a wait that did not clear, the robot goes around).
     no_wait_until: f64,
     /// The new points ahead (map frame) of the last step that found the way blocked by
@@ -496,6 +522,7 @@ impl Explorer {
             blocking: Vec::new(),
             turning_away: false,
             turning_since: None,
+            standing: true,
             narrow_front: false,
             grid: OccupancyGrid::empty(config.grid_resolution),
             last_keyframe: None,
@@ -581,6 +608,13 @@ impl Explorer {
             return self.recover_from_stuck(time, map);
         }
 
+        if self.standing {
+            if time < c.still_time && map.heading_sigma() > c.still_heading_sigma {
+                self.progress_anchor = (here, time);
+                return Twist::default();
+            }
+            self.standing = false;
+        }
         self.gather_control_points(pose, points_in_robot, map);
         let scan = ScanView::new(&self.points_for_control, &c, self.side, self.body);
         if bumper && !matches!(self.mode, Mode::Backoff { .. }) {
@@ -1259,10 +1293,16 @@ impl ScanView {
         let mut front = f64::INFINITY;
         let mut travel_front = f64::INFINITY;
         let mut rear = f64::INFINITY;
-        let mut nearest: Option<(f64, f64)> = None;
+        // The nearest point on the side: the point, its distance and its bearing.
+        let mut nearest: Option<(Point2<f64>, f64, f64)> = None;
         let mut abeam = [f64::INFINITY; 2];
         let mut outline = (f64::INFINITY, None);
         let (cos_abeam, pi) = (config.abeam_angle.cos(), std::f64::consts::PI);
+        // The followed side, ahead, and behind on that side; never the other side.
+        let on_side = |bearing: f64| {
+            let side_bearing = sign * bearing;
+            side_bearing >= -config.side_ahead_angle || side_bearing <= -pi + config.side_behind_angle
+        };
         for p in points {
             // Squared distance to the body's rectangle (0 inside it).
             let (ox, oy) = ((p.x.abs() - body.half_length).max(0.0), (p.y.abs() - body.half_width).max(0.0));
@@ -1290,23 +1330,40 @@ impl ScanView {
             }
             // Only a point nearer than the nearest so far can change it: its bearing is needed
             // only then (one arctangent per candidate, not per point).
-            if nearest.is_some_and(|(nd, _)| d >= nd) {
+            if nearest.is_some_and(|(_, nd, _)| d >= nd) {
                 continue;
             }
             let bearing = p.y.atan2(p.x);
-            // The followed side, ahead, and behind on that side; never the other side.
-            let side_bearing = sign * bearing;
-            if side_bearing < -config.side_ahead_angle && side_bearing > -pi + config.side_behind_angle {
+            if !on_side(bearing) {
                 continue;
             }
-            nearest = Some((d, bearing));
+            nearest = Some((*p, d, bearing));
+        }
+        // The nearest point's bearing is that of the readings within the band of it and as near
+        // it as a flat wall's readings in the band lie to each other (a table leg beside a wall
+        // at the same distance stays out); one arctangent per reading in the band.
+        let mut nearest_on_side = nearest.map(|(_, d, bearing)| (d, bearing));
+        if let (Some((nearest_point, nearest_distance, _)), true) = (nearest, config.nearest_band > 0.0) {
+            let far = nearest_distance + config.nearest_band;
+            let reach = 2.0 * (far * far - nearest_distance * nearest_distance).sqrt();
+            let mut direction = Vector2::zeros();
+            for p in points {
+                let d = p.coords.norm();
+                if d > far || d <= 0.0 || (p - nearest_point).norm() > reach {
+                    continue;
+                }
+                if on_side(p.y.atan2(p.x)) {
+                    direction += p.coords / d;
+                }
+            }
+            nearest_on_side = Some((nearest_distance, direction.y.atan2(direction.x)));
         }
         let width_across = (abeam[0].is_finite() && abeam[1].is_finite()).then(|| abeam[0] + abeam[1]);
         ScanView {
             front_clearance: front,
             travel_front_clearance: travel_front,
             rear_clearance: rear,
-            nearest_on_side: nearest,
+            nearest_on_side,
             contact_ahead: outline.1,
             width_across,
         }
@@ -1351,8 +1408,10 @@ mod tests {
         MapSnapshot::from_slam(&Slam::new(SlamConfig::default()))
     }
 
+    /// An explorer that drives off at once: these tests are about what comes after the start's
+    /// still time ([`ExplorerConfig::still_time`], tested on its own).
     fn explorer(config: ExplorerConfig) -> Explorer {
-        Explorer::new(config, &RobotConfig::default())
+        Explorer::new(ExplorerConfig { still_time: 0.0, ..config }, &RobotConfig::default())
     }
 
     /// A 4 × 4 m room of four walls seen 50 times each, corner-linked (one closed chain), with
@@ -1730,7 +1789,7 @@ mod tests {
         assert!(around.omega != 0.0, "it turns to go around: {around:?}");
 
         // When it clears in time, the robot carries on with what it was doing.
-        let mut explorer = Explorer::new(config, &RobotConfig::default());
+        let mut explorer = self::explorer(config);
         explorer.step(0.0, false, &scene(false), &map);
         explorer.step(0.1, false, &scene(true), &map);
         explorer.step(0.2, false, &scene(true), &map);
@@ -1739,11 +1798,79 @@ mod tests {
         assert_eq!(explorer.mode_name(), "following");
 
         // A wall that was there all along (seen occupied, not free) is followed at once.
-        let mut explorer = Explorer::new(config, &RobotConfig::default());
+        let mut explorer = self::explorer(config);
         explorer.step(0.0, false, &scene(true), &map);
         explorer.step(0.1, false, &scene(true), &map);
         explorer.step(0.2, false, &scene(true), &map);
         assert_eq!(explorer.mode_name(), "following");
+    }
+
+    /// At the start the robot stands still while its map fixes the heading worse than
+    /// `still_heading_sigma`, for at most `still_time`; a map that fixes it well lets it drive
+    /// off at once.
+    #[test]
+    fn the_robot_stands_still_at_the_start_until_the_map_fixes_its_heading() {
+        // One wall 5 m ahead whose α is known to `sigma`.
+        let wall = |sigma: f64| {
+            let (a, b) = (Point2::new(5.0, -2.0), Point2::new(5.0, 2.0));
+            let line = smartrob_slam::map::MapLine {
+                id: smartrob_slam::map::LineId(0),
+                line: smartrob_slam::Line::through(a, b).unwrap(),
+                covariance: nalgebra::Matrix2::new(sigma * sigma, 0.0, 0.0, 1e-6),
+                segment: Segment::new(a, b),
+                observations: 1,
+            };
+            MapSnapshot::new(Pose2::IDENTITY, Matrix3::zeros(), vec![line], Vec::new(), ChainConfig::default())
+        };
+        let config = ExplorerConfig::default();
+        let (vague, sharp) = (wall(4.0 * config.still_heading_sigma), wall(0.5 * config.still_heading_sigma));
+        assert!(
+            vague.heading_sigma() > config.still_heading_sigma && sharp.heading_sigma() < config.still_heading_sigma
+        );
+        assert_eq!(empty_map().heading_sigma(), f64::INFINITY);
+        let starting = || Explorer::new(config, &RobotConfig::default());
+        let mut standing = starting();
+        for k in 0..20 {
+            let t = 0.1 * f64::from(k);
+            assert_eq!(standing.step(t, false, &[], &vague), Twist::default(), "at {t} s");
+        }
+        let off = standing.step(config.still_time, false, &[], &vague);
+        assert!(off.v > 0.0, "drives off at {} s: {off:?}", config.still_time);
+        assert!(starting().step(0.0, false, &[], &sharp).v > 0.0, "a sharp map: off at once");
+        let mut at_once = Explorer::new(ExplorerConfig { still_time: 0.0, ..config }, &RobotConfig::default());
+        assert!(at_once.step(0.0, false, &[], &empty_map()).v > 0.0);
+    }
+
+    /// A flat wall 0.7 m to the left, read at every 2° from 60° to 120° with the range noise's
+    /// worst case: the reading 10° ahead of abeam 12 mm short, the nearest of all. Its own bearing
+    /// would say the wall turns away by 10°; the readings within the band of it say abeam, and a
+    /// leg as near elsewhere does not count with them.
+    #[test]
+    fn one_short_reading_beside_the_wall_does_not_turn_the_follower() {
+        let config = ExplorerConfig::default();
+        let body = Body { half_length: 0.175, half_width: 0.30 };
+        let wall: Vec<Point2<f64>> = (30..=60)
+            .map(|k| {
+                let bearing = f64::from(2 * k).to_radians();
+                let range = 0.7 / bearing.sin() - if 2 * k == 100 { 0.012 } else { 0.0 };
+                Point2::new(range * bearing.cos(), range * bearing.sin())
+            })
+            .collect();
+        let nearest_bearing = |band: f64| {
+            let view = ScanView::new(&wall, &ExplorerConfig { nearest_band: band, ..config }, Side::Left, body);
+            view.nearest_on_side.expect("a wall on the side").1.to_degrees()
+        };
+        assert!((nearest_bearing(0.0) - 100.0).abs() < 1e-9, "the single nearest reading: 10° ahead of abeam");
+        assert!((nearest_bearing(config.nearest_band) - 90.0).abs() < 1.0, "{}", nearest_bearing(config.nearest_band));
+        let mut explorer = explorer(config);
+        let turn = explorer.follow(0.0, &ScanView::new(&wall, &config, Side::Left, body)).omega;
+        assert!(turn.abs() < 0.05, "about straight on along the wall: {turn} rad/s");
+        // A table leg ahead on the left, as near as the wall: not part of the wall's bearing.
+        let mut cluttered = wall.clone();
+        cluttered.push(Point2::new(0.6995 * 40f64.to_radians().cos(), 0.6995 * 40f64.to_radians().sin()));
+        let view = ScanView::new(&cluttered, &config, Side::Left, body);
+        let bearing = view.nearest_on_side.expect("a wall on the side").1.to_degrees();
+        assert!((bearing - 90.0).abs() < 1.0, "the leg pulls the bearing to {bearing}°");
     }
 
     #[test]

@@ -45,6 +45,20 @@ impl MapSnapshot {
         MapSnapshot::new(slam.pose(), slam.pose_covariance(), slam.lines(), slam.corner_links(), slam.config().chain)
     }
 
+    /// The σ of the map's heading that its lines give together, radians: `(Σ 1/σ²_α)^-½` over
+    /// the lines' marginal α variances (each line alone fixes the heading to its σ_α); infinite
+    /// without lines.
+    #[must_use]
+    pub fn heading_sigma(&self) -> f64 {
+        let information: f64 =
+            self.lines.iter().map(|l| l.covariance[(0, 0)]).filter(|&v| v > 0.0).map(|v| 1.0 / v).sum();
+        if information > 0.0 {
+            information.sqrt().recip()
+        } else {
+            f64::INFINITY
+        }
+    }
+
     /// The chains and open ends of this snapshot, with the thin-wall tips that `sides` closes
     /// ([`build_chains_with_sides`]). Built on the first call; later calls return the same chains
     /// whatever they pass (one snapshot serves one step of one explorer).
