@@ -236,8 +236,8 @@ pub struct StepChain {
 /// What the explorer is doing.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StepExplorer {
-    /// `find_wall`, `follow_wall`, `go_to_open_end`, `back_off`, `waiting_for_the_way_to_clear`,
-    /// `settling` or `done`.
+    /// `stand_still`, `find_wall`, `follow_wall`, `go_to_open_end`, `back_off`,
+    /// `waiting_for_the_way_to_clear`, `settling` or `done`.
     pub mode: String,
     /// Where it is heading, map frame, if anywhere.
     pub goal: Option<[f64; 2]>,

@@ -166,6 +166,7 @@ fn nees(estimate: Pose2, covariance: &Matrix3<f64>, truth: Pose2) -> Option<f64>
 /// The mode names of the record for the explorer's display names.
 fn mode_key(mode: &str) -> String {
     match mode {
+        "standing still" => "stand_still".to_string(),
         "finding a wall" => "find_wall".to_string(),
         "following" => "follow_wall".to_string(),
         "travelling to an open end" => "go_to_open_end".to_string(),

@@ -7,6 +7,10 @@
 //! bumper, and a [`MapSnapshot`] of the SLAM estimate and map. It commands a twist (v, ω) that the
 //! run loop turns into wheel speeds. It never reads the simulator's ground truth.
 //!
+//! The start: the robot stands still until the first lines fix the map's heading (at most
+//! [`ExplorerConfig::still_time`]): the start pose is the map's frame, and a heading error of the
+//! first lines stays in the map for the whole run.
+//!
 //! Thin walls: the explorer records which side of each map line its scans saw
 //! ([`SideCoverage`]), so that the tip of a zero-thickness wall closes once both of its sides are
 //! mapped (see `smartrob_slam::chain`). Narrow places: paths keep [`ExplorerConfig::clearance`]
@@ -124,13 +128,15 @@ pub struct ExplorerConfig {
     /// every floor; 10 m and 25 m: 117).
     pub finish_distance: f64,
     /// At the start of a run the robot stands still until its map's lines fix the map's heading
-    /// to [`ExplorerConfig::still_heading_sigma`], for at most this long, s (default 2). The
-    /// start pose is the map's frame, and the first lines fix the map's heading for the whole
-    /// run; the scans of a standing robot refine them at no odometry cost. In the bundled rooms
-    /// the first scan fixes it to 0.02–0.04° and the robot drives off at once; in big_hall,
-    /// whose islands stand 6–8 m from the start, to 0.29°, and driving off at once left the map
-    /// 0.25–0.37° off in 4 of 20 seeds (2σ of the filter's own heading σ there, 0.14°): 6–8 cm
-    /// at the far walls, ATE above 0.05 m. With 2 s, none of seeds 1–20.
+    /// to [`ExplorerConfig::still_heading_sigma`], for at most this long, s, counted in the run's
+    /// time from 0 (default 2; 0: it drives off at once; a bump ends it). The start pose is the
+    /// map's frame, and the heading the first lines give is the map's heading for the whole run;
+    /// the scans of a standing robot, whose pose is exact, refine those lines at no odometry
+    /// cost. In the bundled rooms the first scan fixes the heading to 0.02–0.04° and the robot
+    /// drives off at once; in big_hall, whose islands stand 6–8 m from the start, to 0.29°, and
+    /// driving off at once left the whole map 0.25–0.37° off in 4 of 20 seeds: 6–8 cm at the far
+    /// walls, ATE above 0.05 m. (The full EKF knew: its own σ of the robot's heading, which
+    /// carries the map's, was 0.14° there.) With the still start, none of seeds 1–40.
     pub still_time: f64,
     /// The σ of the map's heading ([`MapSnapshot::heading_sigma`]) below which the robot drives
     /// off before the still time is up, rad (default 0.05°).
@@ -197,10 +203,10 @@ pub struct ExplorerConfig {
     pub side_ahead_angle: f64,
     /// ... and behind, points within this of straight back are ignored, rad (default 0.2).
     pub side_behind_angle: f64,
-    /// The bearing of the nearest point on the followed side is the mean direction of the side
-    /// points within this of the nearest distance (and as near the nearest point as a flat
-    /// wall's points in the band lie to each other), m (default 0.02, 2σ of the LMS200's range
-    /// noise; 0: the nearest point's own bearing). On a flat wall 0.7 m away the beams 10° off
+    /// Wall following steers by the mean direction of the side points within this of the
+    /// nearest distance `d` and within `2·√((d + band)² − d²)` of the nearest point (the stretch
+    /// of a flat wall inside the band), m (default 0.02, 2σ of the LMS200's range noise; 0: by
+    /// the nearest point's own bearing). The distance kept is the nearest point's. On a flat wall 0.7 m away the beams 10° off
     /// abeam read only 1.5% (11 mm) farther, so the nearest single reading jumped by ±10° from
     /// scan to scan with the range noise, the turn command with it (±0.3 rad/s), and the wheels'
     /// slip, which grows with their acceleration, made the odometry over-read the travel by 1%
@@ -522,7 +528,7 @@ impl Explorer {
             blocking: Vec::new(),
             turning_away: false,
             turning_since: None,
-            standing: true,
+            standing: config.still_time > 0.0,
             narrow_front: false,
             grid: OccupancyGrid::empty(config.grid_resolution),
             last_keyframe: None,
@@ -561,6 +567,7 @@ impl Explorer {
     #[must_use]
     pub fn mode_name(&self) -> &'static str {
         match self.mode {
+            Mode::FindWall if self.standing => "standing still",
             Mode::FindWall => "finding a wall",
             Mode::Follow { .. } => "following",
             Mode::Travel { .. } => "travelling to an open end",
@@ -598,6 +605,13 @@ impl Explorer {
         self.see_sides(pose, points_in_robot, map);
         let moved = self.last_pose.map_or(0.0, |p| (Point2::new(p.x, p.y) - here).norm());
         self.last_pose = Some(pose);
+        if self.standing {
+            if !bumper && time < c.still_time && map.heading_sigma() > c.still_heading_sigma {
+                self.progress_anchor = (here, time);
+                return Twist::default();
+            }
+            self.standing = false;
+        }
         if (here - self.progress_anchor.0).norm() > c.progress_distance {
             self.progress_anchor = (here, time);
         } else if time - self.progress_anchor.1 > c.stuck_time {
@@ -608,13 +622,6 @@ impl Explorer {
             return self.recover_from_stuck(time, map);
         }
 
-        if self.standing {
-            if time < c.still_time && map.heading_sigma() > c.still_heading_sigma {
-                self.progress_anchor = (here, time);
-                return Twist::default();
-            }
-            self.standing = false;
-        }
         self.gather_control_points(pose, points_in_robot, map);
         let scan = ScanView::new(&self.points_for_control, &c, self.side, self.body);
         if bumper && !matches!(self.mode, Mode::Backoff { .. }) {
@@ -1185,8 +1192,10 @@ impl Explorer {
         Some((end.point + unseen * c.tip_goal_distance, c.tip_goal_radius))
     }
 
-    /// The wall-following controller on the nearest point on the followed side. In a narrow
-    /// place it keeps to the middle and slows down.
+    /// The wall-following controller: keeps the wall beside the robot at the follow distance,
+    /// by the distance of the nearest point on the followed side and the bearing of the points
+    /// near it ([`ExplorerConfig::nearest_band`]). In a narrow place it keeps to the middle and
+    /// slows down.
     fn follow(&mut self, time: f64, scan: &ScanView) -> Twist {
         let c = &self.config;
         let sign = self.side.sign();
@@ -1277,7 +1286,9 @@ struct ScanView {
     /// Free distance behind the body's rear face within its width (and the front margin),
     /// metres.
     rear_clearance: f64,
-    /// Nearest point on the followed side (or ahead): distance and bearing in the robot frame.
+    /// The wall on the followed side (or ahead), robot frame: the distance of the nearest point
+    /// and the mean bearing of the points within [`ExplorerConfig::nearest_band`] of it (its own
+    /// bearing with the band at 0).
     nearest_on_side: Option<(f64, f64)>,
     /// The point nearest the body's outline (the contact after a bump, or next to it) lies
     /// ahead of the axle (`Some(true)`) or behind it (`None` without points).
@@ -1339,25 +1350,10 @@ impl ScanView {
             }
             nearest = Some((*p, d, bearing));
         }
-        // The nearest point's bearing is that of the readings within the band of it and as near
-        // it as a flat wall's readings in the band lie to each other (a table leg beside a wall
-        // at the same distance stays out); one arctangent per reading in the band.
-        let mut nearest_on_side = nearest.map(|(_, d, bearing)| (d, bearing));
-        if let (Some((nearest_point, nearest_distance, _)), true) = (nearest, config.nearest_band > 0.0) {
-            let far = nearest_distance + config.nearest_band;
-            let reach = 2.0 * (far * far - nearest_distance * nearest_distance).sqrt();
-            let mut direction = Vector2::zeros();
-            for p in points {
-                let d = p.coords.norm();
-                if d > far || d <= 0.0 || (p - nearest_point).norm() > reach {
-                    continue;
-                }
-                if on_side(p.y.atan2(p.x)) {
-                    direction += p.coords / d;
-                }
-            }
-            nearest_on_side = Some((nearest_distance, direction.y.atan2(direction.x)));
-        }
+        let nearest_on_side = nearest.map(|(point, d, bearing)| {
+            let band = config.nearest_band;
+            (d, if band > 0.0 { band_bearing(points, point, d, band, on_side).unwrap_or(bearing) } else { bearing })
+        });
         let width_across = (abeam[0].is_finite() && abeam[1].is_finite()).then(|| abeam[0] + abeam[1]);
         ScanView {
             front_clearance: front,
@@ -1378,6 +1374,33 @@ impl ScanView {
             _ => 1.0,
         }
     }
+}
+
+/// The mean direction of the `points` on the followed side (`on_side` of their bearing) within
+/// `band` of the nearest distance `distance` and within the stretch of a flat wall inside the
+/// band of the `nearest` point, `2·√((d + band)² − d²)`; `None` where their directions cancel.
+/// One arctangent per point in the band. (The points are the scan's and the nearby map
+/// segments' samples.)
+fn band_bearing(
+    points: &[Point2<f64>],
+    nearest: Point2<f64>,
+    distance: f64,
+    band: f64,
+    on_side: impl Fn(f64) -> bool,
+) -> Option<f64> {
+    let far = distance + band;
+    let reach = 2.0 * (far * far - distance * distance).sqrt();
+    let mut direction = Vector2::zeros();
+    for p in points {
+        let d = p.coords.norm();
+        if d > far || d <= 0.0 || (p - nearest).norm() > reach {
+            continue;
+        }
+        if on_side(p.y.atan2(p.x)) {
+            direction += p.coords / d;
+        }
+    }
+    (direction.norm_squared() > 1e-12).then(|| direction.y.atan2(direction.x))
 }
 
 /// Whether `points` are some and fit in a square of side `size` (metres).
@@ -1833,12 +1856,29 @@ mod tests {
         for k in 0..20 {
             let t = 0.1 * f64::from(k);
             assert_eq!(standing.step(t, false, &[], &vague), Twist::default(), "at {t} s");
+            assert_eq!(standing.mode_name(), "standing still");
         }
         let off = standing.step(config.still_time, false, &[], &vague);
         assert!(off.v > 0.0, "drives off at {} s: {off:?}", config.still_time);
-        assert!(starting().step(0.0, false, &[], &sharp).v > 0.0, "a sharp map: off at once");
+        assert_eq!(standing.mode_name(), "finding a wall");
+        // Once off, never standing again, even where the map's heading grows vague.
+        let mut off_once = starting();
+        assert!(off_once.step(0.0, false, &[], &sharp).v > 0.0, "a sharp map: off at once");
+        assert!(off_once.step(0.1, false, &[], &vague).v > 0.0);
+        // A bump ends the still start.
+        let mut bumped = starting();
+        bumped.step(0.0, false, &[], &vague);
+        bumped.step(0.1, true, &[], &vague);
+        assert_eq!(bumped.mode_name(), "backing off");
         let mut at_once = Explorer::new(ExplorerConfig { still_time: 0.0, ..config }, &RobotConfig::default());
+        assert_eq!(at_once.mode_name(), "finding a wall");
         assert!(at_once.step(0.0, false, &[], &empty_map()).v > 0.0);
+        // Two lines each known to σ: the heading to σ/√2.
+        let sigma = 4.0 * config.still_heading_sigma;
+        let mut two = vague.clone();
+        two.lines.push(smartrob_slam::map::MapLine { id: smartrob_slam::map::LineId(1), ..vague.lines[0].clone() });
+        let two = MapSnapshot::new(two.pose, two.covariance, two.lines, Vec::new(), ChainConfig::default());
+        assert!((two.heading_sigma() - sigma / 2f64.sqrt()).abs() < 1e-12 * sigma);
     }
 
     /// A flat wall 0.7 m to the left, read at every 2° from 60° to 120° with the range noise's

@@ -46,12 +46,19 @@ impl MapSnapshot {
     }
 
     /// The σ of the map's heading that its lines give together, radians: `(Σ 1/σ²_α)^-½` over
-    /// the lines' marginal α variances (each line alone fixes the heading to its σ_α); infinite
-    /// without lines.
+    /// the lines' marginal α variances (each line alone fixes the heading to its σ_α). It treats
+    /// the lines as independent, which is optimistic where the filter correlates them (two
+    /// lines of one wall count twice); a line of zero variance makes it 0, non-finite or
+    /// negative variances are left out, and it is infinite without lines.
     #[must_use]
     pub fn heading_sigma(&self) -> f64 {
-        let information: f64 =
-            self.lines.iter().map(|l| l.covariance[(0, 0)]).filter(|&v| v > 0.0).map(|v| 1.0 / v).sum();
+        let information: f64 = self
+            .lines
+            .iter()
+            .map(|l| l.covariance[(0, 0)])
+            .filter(|v| v.is_finite() && *v >= 0.0)
+            .map(|v| 1.0 / v)
+            .sum();
         if information > 0.0 {
             information.sqrt().recip()
         } else {
