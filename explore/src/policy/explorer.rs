@@ -134,9 +134,10 @@ pub struct ExplorerConfig {
     /// the scans of a standing robot, whose pose is exact, refine those lines at no odometry
     /// cost. In the bundled rooms the first scan fixes the heading to 0.02–0.04° and the robot
     /// drives off at once; in big_hall, whose islands stand 6–8 m from the start, to 0.29°, and
-    /// driving off at once left the whole map 0.25–0.37° off in 4 of 20 seeds: 6–8 cm at the far
-    /// walls, ATE above 0.05 m. (The full EKF knew: its own σ of the robot's heading, which
-    /// carries the map's, was 0.14° there.) With the still start, none of seeds 1–40.
+    /// driving off at once left the whole map rotated by 0.17–0.37° (its lines' mean α error) in
+    /// 4 of seeds 1–20: walls up to 7–11 cm off, ATE above 0.05 m. (The full EKF knew: its own σ
+    /// of the robot's heading, which carries the map's, was 0.14° there.) With the still start
+    /// and [`ExplorerConfig::nearest_band`], ATE ≤ 0.05 m at every one of seeds 1–40.
     pub still_time: f64,
     /// The σ of the map's heading ([`MapSnapshot::heading_sigma`]) below which the robot drives
     /// off before the still time is up, rad (default 0.05°).
