@@ -93,23 +93,31 @@ impl BeamIndex {
 
     /// The beam that points nearest in bearing at `target` (robot frame), of any scanner, if
     /// within `tolerance`: its bearing offset, its range, and the target's range, both from
-    /// that scanner.
+    /// that scanner. The candidates (the two beams beside the target's bearing, of each scanner)
+    /// are compared by the tangent of their offsets (cross over dot product): the bearings, two
+    /// arctangents, are taken for the beam found only.
     pub(crate) fn beam_toward(&self, target: Point2<f64>, tolerance: f64) -> Option<BeamHit> {
-        self.scanners
-            .iter()
-            .filter_map(|s| {
-                let d = target - s.origin;
-                let bearing = d.y.atan2(d.x);
-                nearest(&s.beams, d, bearing, tolerance).map(|(signed, range)| BeamHit {
-                    offset: signed.abs(),
-                    range,
-                    target_range: d.norm(),
-                    origin: s.origin,
-                    direction: d / d.norm(),
-                    bearing: bearing + signed,
-                })
-            })
-            .min_by(|a, b| a.offset.total_cmp(&b.offset))
+        let max_tan = tolerance.min(std::f64::consts::FRAC_PI_2 - 1e-9).tan();
+        let mut best: Option<(Candidate, &Scanner, Vector2<f64>)> = None;
+        for s in &self.scanners {
+            let d = target - s.origin;
+            let Some(c) = nearest(&s.beams, d, max_tan) else { continue };
+            if best.as_ref().is_none_or(|(b, _, _)| c.closer_than(b)) {
+                best = Some((c, s, d));
+            }
+        }
+        let (c, s, d) = best?;
+        let bearing = d.y.atan2(d.x);
+        let signed = crate::geometry::wrap_angle(c.beam.y.atan2(c.beam.x) - bearing);
+        let target_range = d.norm();
+        Some(BeamHit {
+            offset: signed.abs(),
+            range: c.beam.norm(),
+            target_range,
+            origin: s.origin,
+            direction: d / target_range,
+            bearing: bearing + signed,
+        })
     }
 }
 
@@ -205,23 +213,41 @@ fn sort_by_key_cyclic(beams: &mut [Beam]) {
     }
 }
 
-/// (signed bearing offset of the beam from `bearing`, range) of the beam of `beams` (sorted by
-/// [`pseudo_angle`]) nearest to `bearing`, the bearing of direction `d`.
-fn nearest(beams: &[Beam], d: Vector2<f64>, bearing: f64, tolerance: f64) -> Option<(f64, f64)> {
+/// A beam beside a query direction `d`: its vector from the scanner, and the cross and dot
+/// products of `d` with it (the offset's tangent is |cross| / dot).
+#[derive(Clone, Copy)]
+struct Candidate {
+    beam: Vector2<f64>,
+    cross: f64,
+    dot: f64,
+}
+
+impl Candidate {
+    /// A smaller bearing offset than `other`'s (both within 90° of their queries): |c₁|/d₁ <
+    /// |c₂|/d₂ without the divisions.
+    fn closer_than(&self, other: &Candidate) -> bool {
+        self.cross.abs() * other.dot < other.cross.abs() * self.dot
+    }
+}
+
+/// The beam of `beams` (sorted by [`pseudo_angle`]) nearest in bearing to the direction `d`,
+/// if its offset's tangent is at most `max_tan` (an offset below 90°).
+fn nearest(beams: &[Beam], d: Vector2<f64>, max_tan: f64) -> Option<Candidate> {
     if beams.is_empty() {
         return None;
     }
     let n = beams.len();
     let key = pseudo_angle(d);
     let i = beams.partition_point(|b| b.key < key);
-    [i % n, (i + n - 1) % n]
-        .iter()
-        .map(|&j| {
-            let b = beams[j];
-            (crate::geometry::wrap_angle(b.d.y.atan2(b.d.x) - bearing), b.d.norm())
-        })
-        .filter(|(d, _)| d.abs() <= tolerance)
-        .min_by(|a, b| a.0.abs().total_cmp(&b.0.abs()))
+    let mut best: Option<Candidate> = None;
+    for j in [i % n, (i + n - 1) % n] {
+        let beam = beams[j].d;
+        let c = Candidate { beam, cross: d.x * beam.y - d.y * beam.x, dot: d.dot(&beam) };
+        if c.dot > 0.0 && c.cross.abs() <= max_tan * c.dot && best.as_ref().is_none_or(|b| c.closer_than(b)) {
+            best = Some(c);
+        }
+    }
+    best
 }
 
 #[cfg(test)]
