@@ -154,7 +154,7 @@ pub struct ExploreArgs {
     /// Output folder [default: runs/<world>-<filter>-<seed>].
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Simulated seconds after which the run ends with `timeout`, or `auto`: 8 s per metre of the
+    /// Simulated seconds after which the run ends with `timeout`, or `auto`: 16 s per metre of the
     /// world's surfaces, from 1200 to 3600 s.
     #[arg(long, default_value = "auto", allow_negative_numbers = true)]
     max_time: TimeLimit,
@@ -199,7 +199,7 @@ pub struct BatchArgs {
     /// Run only the K-th of N disjoint slices of the worlds × seeds × filters (e.g. 2/8).
     #[arg(long, default_value = "1/1")]
     shard: Shard,
-    /// Simulated seconds per run, or `auto`: 8 s per metre of each world's surfaces, from 1200
+    /// Simulated seconds per run, or `auto`: 16 s per metre of each world's surfaces, from 1200
     /// to 3600 s.
     #[arg(long, default_value = "auto", allow_negative_numbers = true)]
     max_time: TimeLimit,

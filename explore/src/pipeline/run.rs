@@ -41,10 +41,15 @@ pub enum TimeLimit {
 impl TimeLimit {
     /// The shortest automatic limit, simulated seconds.
     pub const AUTO_MIN_S: f64 = 1200.0;
-    /// Simulated seconds per metre of the world's surfaces in the automatic limit. Chosen on the
-    /// generated tuning worlds (`mixed` 1–40, run seeds 1–3): the runs that closed every chain
-    /// took at most 6.5 s per metre.
-    pub const AUTO_S_PER_METRE: f64 = 8.0;
+    /// Simulated seconds per metre of the world's surfaces in the automatic limit (16). On the
+    /// generated tuning worlds (`mixed` 1–40, run seeds 1–3, `--max-time 5000`) the runs that
+    /// closed every chain took at most 6.2 s per metre (median 4.0), but floors with a large
+    /// hall, where the travel between islands and walls beyond the scanner's range takes more
+    /// of the run, need more: the three runs of `mixed` 1–800 (run seed 1) that timed out under
+    /// the earlier 8 s/m (157, 183, 775) closed every chain at 9.2, 12.6 and 9.5 s per metre,
+    /// meeting every floor. The limit stops a run that never ends (a lost pose, a robot
+    /// circling); a run still making progress should not be cut.
+    pub const AUTO_S_PER_METRE: f64 = 16.0;
     /// The longest automatic limit, simulated seconds (one hour).
     pub const AUTO_MAX_S: f64 = 3600.0;
 
@@ -569,9 +574,9 @@ mod tests {
     #[test]
     fn the_automatic_limit_grows_with_the_surfaces_and_never_falls_below_its_minimum() {
         assert_eq!(TimeLimit::Auto.seconds(&square_room(8.0, None)), TimeLimit::AUTO_MIN_S);
-        let hall = TimeLimit::Auto.seconds(&square_room(60.0, None));
-        assert!((hall - TimeLimit::AUTO_S_PER_METRE * 240.0).abs() < 1e-9, "{hall}");
-        let with_pillar = TimeLimit::Auto.seconds(&square_room(60.0, Some(1.0)));
+        let hall = TimeLimit::Auto.seconds(&square_room(40.0, None));
+        assert!((hall - TimeLimit::AUTO_S_PER_METRE * 160.0).abs() < 1e-9, "{hall}");
+        let with_pillar = TimeLimit::Auto.seconds(&square_room(40.0, Some(1.0)));
         let pillar = TimeLimit::AUTO_S_PER_METRE * std::f64::consts::TAU;
         assert!((with_pillar - hall - pillar).abs() < 1e-9, "{with_pillar} vs {hall} + {pillar}");
         assert_eq!(TimeLimit::Auto.seconds(&square_room(200.0, None)), TimeLimit::AUTO_MAX_S);
