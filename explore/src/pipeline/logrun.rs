@@ -17,7 +17,9 @@ use crate::pipeline::process::{Conditioning, FrameTruth, Pipeline, PipelineConfi
 use crate::pipeline::record::{Ended, RunRecord, Source};
 use crate::pipeline::run::{SensorCompensation, DEFAULT_SNAPSHOT_EVERY};
 use smartrob_slam::extraction::ExtractionConfig;
-use smartrob_slam::filter::{FilterKind, GatingConfig, MergeConfig, NewLineConfig, RecoveryConfig, SlamConfig};
+use smartrob_slam::filter::{
+    DropConfig, FilterKind, GatingConfig, MergeConfig, NewLineConfig, RecoveryConfig, SlamConfig,
+};
 use smartrob_slam::log::{open_log, LogError, LogOptions};
 use smartrob_slam::scanmatch::ScanMatchConfig;
 use smartrob_slam::{OdometryNoiseModel, Pose2};
@@ -93,14 +95,15 @@ pub const LOG_SCAN_MATCHING: ScanMatchConfig = ScanMatchConfig {
 /// [`LogRunConfig::odometry_sign_from_velocity`]).
 pub const BACKWARD_TV: f64 = 0.01;
 
-/// The odometry error model of [`LogRunConfig::default`], applied to the odometry between two
-/// filter updates. Measured on the relations of the three benchmark logs (odometry against the
-/// true relation, scans about 0.3 m apart): the heading errs by 0.01–0.06 rad per 0.3 m, with
-/// a systematic part in Intel (its odometry turns −0.063 rad per metre driven), the position by
-/// 1–5 cm per 0.3 m, in-place turns by 3–10 %. Larger values let the gates accept more wrong
+/// The odometry error model of [`LogRunConfig::first_search`], applied to the odometry between
+/// two filter updates. Measured on the relations of the three benchmark logs (odometry against
+/// the true relation, scans about 0.3 m apart): the heading errs by 0.01–0.06 rad per 0.3 m,
+/// with a systematic part in Intel (its odometry turns −0.063 rad per metre driven), the position
+/// by 1–5 cm per 0.3 m, in-place turns by 3–10 %. Larger values let the gates accept more wrong
 /// pairings in clutter; smaller ones make the filter lose the walls after a turn. The
-/// translational σ (0.035 m/m, was 0.05) was chosen by `smartrob tune` on Intel and ACES (see
-/// [`LogRunConfig::default`]).
+/// translational σ (0.035 m/m, was 0.05) was chosen by the first `smartrob tune` on Intel and
+/// ACES (see [`LogRunConfig::first_search`]); [`LogRunConfig::default`] uses
+/// [`REAL_LOG_ODOMETRY_NOISE_UPDATE`], for its sparser updates.
 pub const REAL_LOG_ODOMETRY_NOISE: OdometryNoiseModel = OdometryNoiseModel {
     sigma_per_metre: 0.035,
     sigma_turn_per_metre: 0.15,
@@ -108,30 +111,87 @@ pub const REAL_LOG_ODOMETRY_NOISE: OdometryNoiseModel = OdometryNoiseModel {
     sigma_floor: [1e-3, 1e-3, 2e-3],
 };
 
+/// The odometry error model of [`LogRunConfig::default`] (chosen by the robust search, see
+/// there): 0.05 m per metre, 0.05 rad per metre driven, 0.05 rad per radian turned, between
+/// updates 0.5 m or 10° apart.
+pub const REAL_LOG_ODOMETRY_NOISE_UPDATE: OdometryNoiseModel = OdometryNoiseModel {
+    sigma_per_metre: 0.05,
+    sigma_turn_per_metre: 0.05,
+    sigma_per_radian: 0.05,
+    sigma_floor: [1e-3, 1e-3, 2e-3],
+};
+
 impl Default for LogRunConfig {
-    /// Settings for real logs, chosen by `smartrob tune` (coordinate descent, two rounds, 114
-    /// configurations; `docs/tune/tune.md`) on the tuning logs Intel and ACES only; Freiburg 079
-    /// is the validation log and chose nothing. Relative to the earlier hand search the tuner
-    /// started from (objective 1.000: Intel 0.178 m, ACES 0.314 m), it changed:
+    /// Settings for real logs, chosen on the tuning logs Intel and ACES only; Freiburg 079 is the
+    /// validation log and chose nothing. Of every configuration that the two searches of
+    /// `smartrob tune` ran on this code's tuning logs, the one that meets both tuning floors of
+    /// issue 12 (Intel < 0.220 m and ACES < 0.173 m, scan matching's errors in Kümmerle et al.
+    /// 2009) with the lowest worst relative error: a configuration the robust search
+    /// (`smartrob tune --out docs/tune/robust`: objective `worst`, neighbour smoothing, from
+    /// [`LogRunConfig::hand_searched`]) ran in its second round (objective 0.671: Intel
+    /// 0.135 m, ACES 0.072 m), where its smoothed judgement moved on to a configuration worse on
+    /// its own (1.239). The first search's choice ([`LogRunConfig::first_search`]: Intel
+    /// 0.084 m, ACES 0.226 m on this code) misses the ACES floor. Against the hand-searched start
+    /// it changes:
+    /// - an update every 0.5 m (was 0.25 m) or 10° (was 2.9°) of odometry motion;
+    /// - the odometry σs between updates ([`REAL_LOG_ODOMETRY_NOISE_UPDATE`]): 0.05 rad per
+    ///   metre driven (was 0.15) and per radian turned (was 0.1);
+    /// - a 20 ms latency of the scans against the odometry, and odometry self-calibration with
+    ///   gain 0.02 (was 0);
+    /// - σ floors of 0.01 rad and 0.03 m on every observed segment's (α, r) (were 0 and 0.01 m);
+    /// - gates at 0.999 (was 0.99) with the near-miss band at 0.999 (was 0.9999);
+    /// - the merge test at 0.95 (was 0.99), the duplicate rule at 0.10 m (was 0.05);
+    /// - no drop rule (it dropped lines seen once that a later scan saw through);
+    /// - recovery from odometry failures with σ = 0.1 m, 0.1 m, 10° (was 0.2 m, 0.2 m, 20°).
+    ///
+    /// Kept: 0.5 m (and 5 points) extracted segments, new lines from segments of at least 0.6 m,
+    /// no point minimum, JCBB, the joint-test-only merge of new lines off. The objective is rough
+    /// (neighbouring grid values differ by a factor of two or more): read these as the best point
+    /// found, not a smooth optimum.
+    ///
+    /// Not searched, off: the extractor's trim of corner samples below the point minimum
+    /// (`ExtractionConfig::trim_below_min_points`, on in simulated runs, `slam
+    /// --trim-below-min-points`).
+    fn default() -> Self {
+        let first = LogRunConfig::first_search();
+        LogRunConfig {
+            log: LogOptions { odometry_noise: REAL_LOG_ODOMETRY_NOISE_UPDATE, ..first.log },
+            slam: SlamConfig {
+                new_lines: NewLineConfig { min_length: 0.6 },
+                gating: GatingConfig { probability: 0.999, new_line_probability: 0.999, ..first.slam.gating },
+                merge: MergeConfig { probability: 0.95, duplicate_distance: 0.1, ..first.slam.merge },
+                drop: DropConfig { max_observations: 0, ..first.slam.drop },
+                recovery: RecoveryConfig { sigma: Some([0.1, 0.1, 10f64.to_radians()]), ..first.slam.recovery },
+                ..first.slam
+            },
+            update_distance: 0.5,
+            update_angle: 0.175,
+            observation_sigma_floor: [0.01, 0.03],
+            odometry_latency: 0.02,
+            odometry_calibration_gain: 0.02,
+            ..first
+        }
+    }
+}
+
+impl LogRunConfig {
+    /// The settings that the first `smartrob tune` chose (coordinate descent, objective the mean
+    /// of the two tuning logs' relative errors, two rounds, 114 configurations;
+    /// `docs/tune/tune.md`), the default for real logs until the robust search: relative to the
+    /// hand search it started from (objective 1.000: Intel 0.178 m, ACES 0.314 m at the time),
     /// - `update_angle` 0.05 → 0.105 rad (2.9° → 6°): objective 0.742;
     /// - [`REAL_LOG_ODOMETRY_NOISE`]'s `sigma_per_metre` 0.05 → 0.035 m/m: 0.688;
     /// - `odometry_calibration_gain` 0 → 0.1: 0.664;
     /// - new lines only from segments of at least 1.0 m (was 0.6 m): 0.612;
     /// - merge test probability 0.99 → 0.95: 0.516 (Intel 0.120 m, ACES 0.113 m).
     ///
-    /// Kept by the search (no value of its grid did better): an update every 0.25 m, the other
-    /// odometry σs, no latency, 1 cm added to every segment's σ_r, no α floor, no point minimum,
-    /// 0.5 m (and 5 points) extracted segments, gates at 0.99 (near-miss band 0.9999), the
-    /// duplicate rule at 5 cm, the drop rule for lines seen once, recovery from odometry failures
-    /// with σ = 0.2 m, 0.2 m, 20°, JCBB, and the joint-test-only merge of new lines off. The
-    /// objective is rough (neighbouring grid values differ by a factor of two): read these as
-    /// the best point found, not a smooth optimum.
-    ///
-    /// Not searched, off: the extractor's trim of corner samples below the point minimum
-    /// (`ExtractionConfig::trim_below_min_points`, on in simulated runs, `slam
-    /// --trim-below-min-points`): Intel 0.084 → 0.433 m, ACES 0.226 → 0.145 m, fr079 0.964 →
-    /// 1.029 m with it (objective ratio 2.9 on the tuning logs).
-    fn default() -> Self {
+    /// Kept by that search: an update every 0.25 m, the other odometry σs, no latency, 1 cm
+    /// added to every segment's σ_r, no α floor, no point minimum, 0.5 m (and 5 points)
+    /// extracted segments, gates at 0.99 (near-miss band 0.9999), the duplicate rule at 5 cm,
+    /// the drop rule for lines seen once, recovery from odometry failures with σ = 0.2 m, 0.2 m,
+    /// 20°, JCBB, and the joint-test-only merge of new lines off.
+    #[must_use]
+    pub fn first_search() -> Self {
         LogRunConfig {
             log: LogOptions { odometry_noise: REAL_LOG_ODOMETRY_NOISE, ..LogOptions::default() },
             extraction: ExtractionConfig {
@@ -161,32 +221,30 @@ impl Default for LogRunConfig {
             steps: None,
         }
     }
-}
 
-impl LogRunConfig {
-    /// The hand-searched settings that `smartrob tune` started from before it chose
-    /// [`LogRunConfig::default`]: the default with an update every 0.05 rad (2.9°) turned, the
+    /// The hand-searched settings that the first `smartrob tune` started from before it chose
+    /// [`LogRunConfig::first_search`]: those with an update every 0.05 rad (2.9°) turned, the
     /// odometry's translational σ at 0.05 m/m, no odometry self-calibration (gain 0), new lines
     /// only from segments of at least 0.6 m, and the merge test at 0.99; every other value as in
-    /// the default. Their hand search looked at all three benchmark logs, Freiburg 079 included,
-    /// so an error on fr079 with these settings is not a validation figure. The start of
-    /// `smartrob tune --start hand`.
+    /// the first search. Their hand search looked at all three benchmark logs, Freiburg 079
+    /// included, so an error on fr079 with these settings is not a validation figure. The start
+    /// of `smartrob tune --start hand`.
     #[must_use]
     pub fn hand_searched() -> Self {
-        let default = LogRunConfig::default();
+        let first = LogRunConfig::first_search();
         LogRunConfig {
             log: LogOptions {
                 odometry_noise: OdometryNoiseModel { sigma_per_metre: 0.05, ..REAL_LOG_ODOMETRY_NOISE },
-                ..default.log
+                ..first.log
             },
             slam: SlamConfig {
                 new_lines: NewLineConfig { min_length: 0.6 },
-                merge: MergeConfig { probability: 0.99, ..default.slam.merge },
-                ..default.slam
+                merge: MergeConfig { probability: 0.99, ..first.slam.merge },
+                ..first.slam
             },
             update_angle: 0.05,
             odometry_calibration_gain: 0.0,
-            ..default
+            ..first
         }
     }
 }
@@ -418,10 +476,13 @@ mod tests {
         Pose2::new(0.05 * k as f64, 0.0, 0.0)
     }
 
+    // The mechanism tests below run with the first search's settings (an update every 0.25 m, no
+    // latency), the numbers they were written for; the defaults update every 0.5 m and shift the
+    // scans by 20 ms.
     #[test]
     fn updates_follow_the_motion_and_scans_between_follow_odometry() {
         let path = corridor_log("straight.clf", 41, &straight, &straight);
-        let config = LogRunConfig::default();
+        let config = LogRunConfig::first_search();
         let run = run_log(&path, &config, &mut |_| {}).unwrap();
         assert_eq!(run.trajectory.len(), 41);
         // 2 m at one update per 0.25 m, plus the first scan.
@@ -437,7 +498,7 @@ mod tests {
     #[test]
     fn latency_moves_the_odometry_back_along_the_motion() {
         let path = corridor_log("latency.clf", 30, &straight, &straight);
-        let config = LogRunConfig { odometry_latency: 0.04, ..LogRunConfig::default() };
+        let config = LogRunConfig { odometry_latency: 0.04, ..LogRunConfig::first_search() };
         let run = run_log(&path, &config, &mut |_| {}).unwrap();
         // 0.25 m/s × 0.04 s = 1 cm behind the raw odometry from the second scan on; the walls
         // do not see along the corridor, so the estimate keeps it.
@@ -466,12 +527,12 @@ mod tests {
             writeln!(with_odom, "{line}").unwrap();
         }
         std::fs::write(&path, with_odom).unwrap();
-        let run = run_log(&path, &LogRunConfig::default(), &mut |_| {}).unwrap();
+        let run = run_log(&path, &LogRunConfig::first_search(), &mut |_| {}).unwrap();
         let (_, last) = run.trajectory.last().copied().unwrap();
         let (_, raw) = run.odometry.last().copied().unwrap();
         assert!((last.x + 0.05 * 29.0).abs() < 1e-3, "backing up: x {} m, expected -1.45 m", last.x);
         assert!((raw.x - 0.05 * 29.0).abs() < 1e-9, "the raw odometry stays as logged: x {} m", raw.x);
-        let off = LogRunConfig { odometry_sign_from_velocity: false, ..LogRunConfig::default() };
+        let off = LogRunConfig { odometry_sign_from_velocity: false, ..LogRunConfig::first_search() };
         let (_, last) = run_log(&path, &off, &mut |_| {}).unwrap().trajectory.last().copied().unwrap();
         assert!((last.x - 0.05 * 29.0).abs() < 1e-3, "option off: x {} m, expected +1.45 m", last.x);
     }
@@ -484,10 +545,10 @@ mod tests {
         let jitter = |k: usize| Pose2::new(0.05 * k as f64, 0.0, if k % 2 == 1 { 0.01 } else { 0.0 });
         let path = corridor_log("jitter.clf", 41, &straight, &jitter);
         let worst_heading = |run: &LogRun| run.trajectory.iter().map(|(_, p)| p.phi.abs()).fold(0.0, f64::max);
-        let plain = run_log(&path, &LogRunConfig::default(), &mut |_| {}).unwrap();
+        let plain = run_log(&path, &LogRunConfig::first_search(), &mut |_| {}).unwrap();
         assert!(plain.updates.iter().all(|u| !u.scan_matched));
         assert!(worst_heading(&plain) > 0.009, "the jitter shows: {}", worst_heading(&plain));
-        let config = LogRunConfig { scan_matching: Some(LOG_SCAN_MATCHING), ..LogRunConfig::default() };
+        let config = LogRunConfig { scan_matching: Some(LOG_SCAN_MATCHING), ..LogRunConfig::first_search() };
         let matched = run_log(&path, &config, &mut |_| {}).unwrap();
         assert_eq!(matched.trajectory.len(), 41);
         // Every update after the first has a reference scan to match.
@@ -501,7 +562,7 @@ mod tests {
             mean_heading(&plain)
         );
         // With the scan matcher's own default σ (5 cm) the walls decide.
-        let tight = LogRunConfig { scan_matching: Some(ScanMatchConfig::default()), ..LogRunConfig::default() };
+        let tight = LogRunConfig { scan_matching: Some(ScanMatchConfig::default()), ..LogRunConfig::first_search() };
         let walls = run_log(&path, &tight, &mut |_| {}).unwrap();
         assert!(worst_heading(&walls) < 0.003, "the walls decide: {}", worst_heading(&walls));
         // Along the corridor the walls say nothing: the odometry's 5 cm per scan is kept.

@@ -1048,14 +1048,8 @@ mod tests {
     }
 
     #[test]
-    fn hand_searched_differs_from_the_default_in_the_five_documented_values() {
-        let hand = LogRunConfig::hand_searched();
-        let default = LogRunConfig::default();
-        let differ: Vec<(&str, f64)> = parameters()
-            .iter()
-            .filter(|p| p.value(&hand).to_bits() != p.value(&default).to_bits())
-            .map(|p| (p.name, p.value(&hand)))
-            .collect();
+    fn hand_searched_differs_from_the_first_search_in_the_five_documented_values() {
+        let differ = differing(&LogRunConfig::hand_searched(), &LogRunConfig::first_search());
         assert_eq!(
             differ,
             vec![
@@ -1066,5 +1060,45 @@ mod tests {
                 ("merge_probability", 0.99),
             ]
         );
+    }
+
+    /// The default is the robust search's configuration of `docs/tune/robust/tune.md` (round 2,
+    /// `sigma_floor_r` = 0.03): these values against the hand-searched start, every other
+    /// parameter as there.
+    #[test]
+    fn the_default_differs_from_the_hand_searched_start_in_the_documented_values() {
+        let differ = differing(&LogRunConfig::default(), &LogRunConfig::hand_searched());
+        assert_eq!(
+            differ,
+            vec![
+                ("update_distance", 0.5),
+                ("update_angle", 0.175),
+                ("odom_sigma_turn_per_metre", 0.05),
+                ("odom_sigma_per_radian", 0.05),
+                ("odometry_latency", 0.02),
+                ("odometry_calibration_gain", 0.02),
+                ("sigma_floor_r", 0.03),
+                ("sigma_floor_alpha", 0.01),
+                ("gating_probability", 0.999),
+                ("near_miss_probability", 0.999),
+                ("merge_probability", 0.95),
+                ("duplicate_distance", 0.1),
+                ("drop_max_observations", 0.0),
+                ("recovery_sigma", 0.1),
+            ]
+        );
+        let recovery = LogRunConfig::default().slam.recovery.sigma.expect("recovery on");
+        let searched = parameters().into_iter().find(|p| p.name == "recovery_sigma").expect("a parameter");
+        let set = searched.with(&LogRunConfig::hand_searched(), 0.1).slam.recovery.sigma.expect("recovery on");
+        assert_eq!(recovery.map(f64::to_bits), set.map(f64::to_bits), "the search's heading σ, bit for bit");
+    }
+
+    /// The searched parameters whose value in `a` differs from `b`'s, with `a`'s value.
+    fn differing(a: &LogRunConfig, b: &LogRunConfig) -> Vec<(&'static str, f64)> {
+        parameters()
+            .iter()
+            .filter(|p| p.value(a).to_bits() != p.value(b).to_bits())
+            .map(|p| (p.name, p.value(a)))
+            .collect()
     }
 }
