@@ -507,6 +507,11 @@ pub struct Explorer {
     side: Side,
     /// Open ends already followed again with the other side.
     retried: Vec<Point2<f64>>,
+    /// Every travel's open end and where its path ended: what
+    /// [`Explorer::reconsider_set_aside`] compares the goals the map gives now with.
+    travelled_goals: Vec<(Point2<f64>, Point2<f64>)>,
+    /// Open ends taken back from the set-aside list once.
+    reconsidered: Vec<Point2<f64>>,
     /// Distance followed since the map was first seen finished (every chain closed, no open end
     /// left) at a trail point; `None` while it was unfinished at the last one
     /// ([`ExplorerConfig::finish_distance`]).
@@ -539,6 +544,8 @@ impl Explorer {
             blacklist: Vec::new(),
             side: config.side,
             retried: Vec::new(),
+            travelled_goals: Vec::new(),
+            reconsidered: Vec::new(),
             followed_finished: None,
         }
     }
@@ -784,7 +791,7 @@ impl Explorer {
                         if came_for && !retried && again.is_none() {
                             again = Some(end);
                         } else if came_for || (retried && (end.point - joined).norm() < c.joined_radius) {
-                            self.set_aside(end.point, "still open after following its contour");
+                            self.set_aside(end.point, FOLLOWED_OPEN);
                         }
                     }
                     if let Some(end) = again {
@@ -1058,6 +1065,9 @@ impl Explorer {
                 .collect();
             if candidates.is_empty() {
                 let all_closed = chains.iter().all(|ch| ch.closed) && open_ends(chains).next().is_none();
+                if !all_closed && self.reconsider_set_aside(time, here, map) {
+                    return Twist::default();
+                }
                 let settled = matches!(self.mode, Mode::Settle { .. });
                 if all_closed && !settled && c.settle_time > 0.0 && self.has_young(map) {
                     self.mode = Mode::Settle { until: time + c.settle_time, newest: newest_line(map) };
@@ -1078,7 +1088,7 @@ impl Explorer {
     /// Plans a path to `end` and travels along it (true), or leaves the mode alone (false: no
     /// path on the known grid). The wall is kept on [`ExplorerConfig::side`] at the end.
     fn travel_to(&mut self, time: f64, here: Point2<f64>, map: &MapSnapshot, end: &OpenEnd) -> bool {
-        self.travel_with(time, here, map, end, 0)
+        self.travel_with(time, here, map, end, 0, None)
     }
 
     /// Plans the travel to the open end near `target` again (the end as the map has it now: its
@@ -1104,7 +1114,7 @@ impl Explorer {
             .copied();
         let side = self.side;
         let Some(end) = end else { return false };
-        if !self.travel_with(started, here, map, &end, replans) {
+        if !self.travel_with(started, here, map, &end, replans, None) {
             return false;
         }
         self.stats.travel_replans += 1;
@@ -1117,7 +1127,8 @@ impl Explorer {
 
     /// As [`Explorer::travel_to`], the travel counting as started at `started` and planned for
     /// the `replans`-th time: the least clearance wider by `replans` ×
-    /// [`ExplorerConfig::replan_clearance_step`].
+    /// [`ExplorerConfig::replan_clearance_step`]. With `only`, to that goal (and radius) alone.
+    #[allow(clippy::too_many_arguments)]
     fn travel_with(
         &mut self,
         started: f64,
@@ -1125,6 +1136,7 @@ impl Explorer {
         map: &MapSnapshot,
         end: &OpenEnd,
         replans: usize,
+        only: Option<(Point2<f64>, f64)>,
     ) -> bool {
         let c = self.config;
         let min_clearance = self.body.half_width + c.min_clearance_margin + c.replan_clearance_step * replans as f64;
@@ -1142,12 +1154,19 @@ impl Explorer {
         // than the scanner's range), stand there all the same: the path may cross unseen space
         // already, and the end comes into view on the way.
         let (tip, unseen) = (self.tip_goal(map, end), crate::policy::grid::GoalCells::NotOccupied);
+        let (tip, beyond) = match only {
+            Some(goal) => (Some(goal), None),
+            None => (tip, Some(beyond)),
+        };
         let path = tip
             .and_then(|(goal, radius)| self.grid.plan(here, goal, clearance, radius))
-            .or_else(|| self.grid.plan(here, beyond.0, clearance, beyond.1))
+            .or_else(|| beyond.and_then(|(goal, radius)| self.grid.plan(here, goal, clearance, radius)))
             .or_else(|| tip.and_then(|(goal, radius)| self.grid.plan_to(here, goal, clearance, radius, unseen)))
-            .or_else(|| self.grid.plan_to(here, beyond.0, clearance, beyond.1, unseen));
+            .or_else(|| beyond.and_then(|(goal, radius)| self.grid.plan_to(here, goal, clearance, radius, unseen)));
         let Some(path) = path else { return false };
+        if let Some(&last) = path.last() {
+            self.travelled_goals.push((end.point, last));
+        }
         self.stats.paths_planned += 1;
         self.side = c.side;
         self.mode = Mode::Travel { path, next: 0, target: end.point, started, replans };
@@ -1191,6 +1210,49 @@ impl Explorer {
             return Some((beyond - unseen * c.face_goal_offset, c.face_goal_radius));
         }
         Some((end.point + unseen * c.tip_goal_distance, c.tip_goal_radius))
+    }
+
+    /// Before the run ends with open ends left, each end set aside after following its contour
+    /// gets one more travel, to its tip or face goal ([`Explorer::tip_goal`]) or else to the
+    /// point beyond it, within [`ExplorerConfig::tip_goal_radius`] (not the wider
+    /// [`ExplorerConfig::goal_radius`]), where no travel to it ended yet (none within
+    /// [`ExplorerConfig::set_aside_radius`]). The wide radius of the point beyond an end reaches
+    /// across a thick wall: at a thick wall's face end in a dead-end corridor (generated mixed
+    /// 59) the planner found it from the room behind the wall before any path into the
+    /// corridor, and the robot followed the room's contour, the corridor never entered. True
+    /// when such a travel started.
+    fn reconsider_set_aside(&mut self, time: f64, here: Point2<f64>, map: &MapSnapshot) -> bool {
+        let c = self.config;
+        let ends: Vec<OpenEnd> = open_ends(map.chains_with(&self.sides)).copied().collect();
+        for end in ends {
+            let near = |p: &Point2<f64>| (p - end.point).norm() <= c.set_aside_radius;
+            if self.reconsidered.iter().any(near) || !self.blacklist.iter().any(near) {
+                continue;
+            }
+            let set_aside_after_following = self
+                .stats
+                .blacklisted
+                .iter()
+                .any(|b| b.reason == FOLLOWED_OPEN && near(&Point2::new(b.point[0], b.point[1])));
+            if !set_aside_after_following {
+                continue;
+            }
+            let goal = self.tip_goal(map, &end).map_or(end.point + end.outward * c.goal_beyond_end, |(goal, _)| goal);
+            let tried = self
+                .travelled_goals
+                .iter()
+                .filter(|(e, _)| near(e))
+                .any(|(_, g)| (g - goal).norm() <= c.set_aside_radius);
+            if tried {
+                continue;
+            }
+            self.reconsidered.push(end.point);
+            if self.travel_with(time, here, map, &end, 0, Some((goal, c.tip_goal_radius))) {
+                self.blacklist.retain(|b| !near(b));
+                return true;
+            }
+        }
+        false
     }
 
     /// The wall-following controller: keeps the wall beside the robot at the follow distance,
@@ -1243,6 +1305,9 @@ impl Explorer {
         Twist { v, omega }
     }
 }
+
+/// The set-aside reason of an open end still open after the robot went round its contour.
+const FOLLOWED_OPEN: &str = "still open after following its contour";
 
 /// How far along `end.outward` from the open end, within `reach`, the first other mapped segment
 /// crosses the way (lines seen at least the chains' `min_observations` times; a crossing within
