@@ -145,18 +145,27 @@ fn generated_floors_close_their_wall_pieces_blunt_corners_and_thin_wall_tips() {
 }
 
 #[test]
-fn a_dead_end_corridor_behind_a_thick_walls_face_end_is_entered_before_the_run_ends() {
-    // Generated mixed 59, run seed 1: a 1.65 m corridor between two thick walls, seen into from
-    // its open end only. Its two face ends were first taken for thin tips (the walls' other faces
-    // not yet mapped past them), and the planner reached the point beyond each from the rooms
-    // behind the walls; the run ended `no_reachable_open_ends` with the corridor's far end
-    // unmapped (recall 0.971). Before it ends, each end set aside after following its contour
-    // now gets one travel to the goal the map gives it then, within the tip goal's radius.
+fn open_ends_left_at_the_end_get_a_last_look_a_dead_end_corridor_and_a_box_face_beside_a_wall() {
+    // Generated mixed floors, run seed 1, that ended `no_reachable_open_ends` with walls unmapped.
+    // 59: a 1.65 m corridor between two thick walls, seen into from its open end only; its two
+    // face ends were first taken for thin tips (the walls' other faces not yet mapped past them)
+    // and the planner reached the point beyond each from the rooms behind the walls (recall
+    // 0.971). 43: a rotated 0.7 × 0.6 m box 1.0–1.3 m from the outer wall, the face towards the
+    // wall never seen: the goals of its two corners lay at the ends of the gap, whence the face
+    // is seen edge-on. Before a run ends, each end set aside after following its contour now
+    // gets one travel to the goal the map gives it then, within the tip goal's radius, or to
+    // where a chain's missing face between its two ends would be seen from (`gap_goal`).
     use smartrob_explore::{run_exploration, RunConfig};
     use smartrob_sim::generate::{generate_world, GenerateConfig, WorldKind};
-    let (_, world) = generate_world(&GenerateConfig::new(WorldKind::Mixed, 59)).unwrap();
-    let run = run_exploration(&world, &RunConfig::new(1, FilterKind::Full), &mut |_, _| {}).unwrap();
-    let (line, met) = against_floors("generated mixed 59", &run);
-    println!("{line}");
-    assert!(met, "{line}\n{}", wall_report(&run));
+    let mut failures = Vec::new();
+    for world_seed in [43, 59] {
+        let (_, world) = generate_world(&GenerateConfig::new(WorldKind::Mixed, world_seed)).unwrap();
+        let run = run_exploration(&world, &RunConfig::new(1, FilterKind::Full), &mut |_, _| {}).unwrap();
+        let (line, met) = against_floors(&format!("generated mixed {world_seed}"), &run);
+        println!("{line}");
+        if !met {
+            failures.push(format!("{line}\n{}", wall_report(&run)));
+        }
+    }
+    assert!(failures.is_empty(), "generated floors below the floors:\n{}", failures.join("\n"));
 }

@@ -1238,18 +1238,21 @@ impl Explorer {
                 continue;
             }
             let goal = self.tip_goal(map, &end).map_or(end.point + end.outward * c.goal_beyond_end, |(goal, _)| goal);
-            let tried = self
-                .travelled_goals
-                .iter()
-                .filter(|(e, _)| near(e))
-                .any(|(_, g)| (g - goal).norm() <= c.set_aside_radius);
-            if tried {
-                continue;
-            }
+            let goals = [
+                Some((goal, c.tip_goal_radius)),
+                gap_goal(map, &self.sides, &end, c.follow_distance).map(|g| (g, c.face_goal_radius)),
+            ];
             self.reconsidered.push(end.point);
-            if self.travel_with(time, here, map, &end, 0, Some((goal, c.tip_goal_radius))) {
-                self.blacklist.retain(|b| !near(b));
-                return true;
+            for (goal, radius) in goals.into_iter().flatten() {
+                let tried = self
+                    .travelled_goals
+                    .iter()
+                    .filter(|(e, _)| near(e))
+                    .any(|(_, g)| (g - goal).norm() <= c.set_aside_radius);
+                if !tried && self.travel_with(time, here, map, &end, 0, Some((goal, radius))) {
+                    self.blacklist.retain(|b| !near(b));
+                    return true;
+                }
             }
         }
         false
@@ -1304,6 +1307,37 @@ impl Explorer {
             * scan.narrow_speed_fraction(c, self.body);
         Twist { v, omega }
     }
+}
+
+/// Where the face missing between `end` and the other open end of its chain would be seen
+/// from, when the chain has just those two ends and they lie within 2 m of each other (a box's
+/// or an island's unseen face, a gap in a contour): `distance` out from the gap's middle, on
+/// the side away from the chain's other segments (the contour's inside).
+fn gap_goal(map: &MapSnapshot, sides: &SideCoverage, end: &OpenEnd, distance: f64) -> Option<Point2<f64>> {
+    let chains = map.chains_with(sides);
+    let chain = chains.iter().find(|ch| ch.open_ends.iter().any(|e| e.line == end.line && e.point == end.point))?;
+    let [a, b] = chain.open_ends.as_slice() else { return None };
+    let gap = b.point - a.point;
+    let length = gap.norm();
+    if !(1e-6..=2.0).contains(&length) {
+        return None;
+    }
+    let middle = a.point + gap * 0.5;
+    let points: Vec<Point2<f64>> = chain
+        .lines
+        .iter()
+        .filter_map(|id| map.lines.iter().find(|l| l.id == *id))
+        .flat_map(|l| [l.segment[0], l.segment[1]])
+        .collect();
+    if points.is_empty() {
+        return None;
+    }
+    let centroid = points.iter().fold(Vector2::zeros(), |acc, p| acc + p.coords) / points.len() as f64;
+    let mut normal = Vector2::new(-gap.y, gap.x) / length;
+    if normal.dot(&(middle.coords - centroid)) < 0.0 {
+        normal = -normal;
+    }
+    Some(middle + normal * distance)
 }
 
 /// The set-aside reason of an open end still open after the robot went round its contour.
@@ -1534,6 +1568,52 @@ mod tests {
         let id = smartrob_slam::map::LineId;
         let links = vec![(id(0), id(1)), (id(1), id(2)), (id(2), id(3)), (id(0), id(3))];
         MapSnapshot::new(pose, Matrix3::identity() * 1e-6, lines, links, ChainConfig::default())
+    }
+
+    /// A box seen on three faces, the fourth (its top, y = 0.6) never: the face would be seen
+    /// from the follow distance above the gap's middle, outside the box; no such goal for a
+    /// chain whose two ends lie farther apart than 2 m.
+    #[test]
+    fn the_missing_face_of_a_box_is_looked_at_from_outside_the_box() {
+        let line = |id: u32, a: [f64; 2], b: [f64; 2]| {
+            let (a, b) = (Point2::new(a[0], a[1]), Point2::new(b[0], b[1]));
+            let l = smartrob_slam::Line::through(a, b).unwrap();
+            let segment = if l.abscissa(a) <= l.abscissa(b) { Segment::new(a, b) } else { Segment::new(b, a) };
+            smartrob_slam::map::MapLine {
+                id: smartrob_slam::map::LineId(id),
+                line: l,
+                covariance: nalgebra::Matrix2::identity() * 1e-6,
+                segment,
+                observations: 50,
+            }
+        };
+        let id = smartrob_slam::map::LineId;
+        let links = vec![(id(0), id(1)), (id(0), id(2))];
+        let box_of = |width: f64| {
+            let lines = vec![
+                line(0, [0.0, 0.0], [width, 0.0]),
+                line(1, [width, 0.0], [width, 0.6]),
+                line(2, [0.0, 0.6], [0.0, 0.0]),
+            ];
+            MapSnapshot::new(
+                Pose2::new(3.0, 3.0, 0.0),
+                Matrix3::identity() * 1e-6,
+                lines,
+                links.clone(),
+                ChainConfig::default(),
+            )
+        };
+        let sides = SideCoverage::default();
+        let map = box_of(0.7);
+        let ends: Vec<OpenEnd> = open_ends(map.chains_with(&sides)).copied().collect();
+        assert_eq!(ends.len(), 2, "{ends:?}");
+        for end in &ends {
+            let goal = gap_goal(&map, &sides, end, 0.7).expect("a gap between the two ends");
+            assert!((goal - Point2::new(0.35, 1.3)).norm() < 1e-9, "{goal}");
+        }
+        let wide = box_of(2.5);
+        let end = open_ends(wide.chains_with(&sides)).copied().next().expect("an open end");
+        assert_eq!(gap_goal(&wide, &sides, &end, 0.7), None);
     }
 
     /// Following a contour whose trail the robot never meets again: once the map is finished
