@@ -129,19 +129,7 @@ fn generated_floors_close_their_wall_pieces_blunt_corners_and_thin_wall_tips() {
     // the old 20°), seed 5 at two pieces of thick wall between doors (their two faces joined at
     // both jambs, yet not counted closed), seed 3 `stuck` with a thin wall's tip, seen end-on
     // and so invisible to the scanners, against the body's front.
-    use smartrob_explore::{run_exploration, RunConfig};
-    use smartrob_sim::generate::{generate_world, GenerateConfig, WorldKind};
-    let mut failures = Vec::new();
-    for world_seed in [1, 3, 5] {
-        let (_, world) = generate_world(&GenerateConfig::new(WorldKind::Mixed, world_seed)).unwrap();
-        let run = run_exploration(&world, &RunConfig::new(1, FilterKind::Full), &mut |_, _| {}).unwrap();
-        let (line, met) = against_floors(&format!("generated mixed {world_seed}"), &run);
-        println!("{line}");
-        if !met {
-            failures.push(format!("{line}\n{}", wall_report(&run)));
-        }
-    }
-    assert!(failures.is_empty(), "generated floors below the floors:\n{}", failures.join("\n"));
+    assert_generated_floors(&[1, 3, 5]);
 }
 
 #[test]
@@ -155,10 +143,16 @@ fn open_ends_left_at_the_end_get_a_last_look_a_dead_end_corridor_and_a_box_face_
     // is seen edge-on. Before a run ends, each end set aside after following its contour now
     // gets one travel to the goal the map gives it then, within the tip goal's radius, or to
     // where a chain's missing face between its two ends would be seen from (`gap_goal`).
+    assert_generated_floors(&[43, 59]);
+}
+
+/// Generated `mixed` floors of these seeds (`smartrob generate --kind mixed --seed N`), run seed
+/// 1, full EKF, each against the floors.
+fn assert_generated_floors(world_seeds: &[u64]) {
     use smartrob_explore::{run_exploration, RunConfig};
     use smartrob_sim::generate::{generate_world, GenerateConfig, WorldKind};
     let mut failures = Vec::new();
-    for world_seed in [43, 59] {
+    for &world_seed in world_seeds {
         let (_, world) = generate_world(&GenerateConfig::new(WorldKind::Mixed, world_seed)).unwrap();
         let run = run_exploration(&world, &RunConfig::new(1, FilterKind::Full), &mut |_, _| {}).unwrap();
         let (line, met) = against_floors(&format!("generated mixed {world_seed}"), &run);

@@ -1544,19 +1544,22 @@ mod tests {
     }
 
     /// [`closed_room`] with the robot at `pose`.
+    /// A map line through `[ax, ay]` and `[bx, by]`, known to a micrometre.
+    fn map_line(id: u32, [ax, ay, bx, by]: [f64; 4], observations: u32) -> smartrob_slam::map::MapLine {
+        let (a, b) = (Point2::new(ax, ay), Point2::new(bx, by));
+        let l = smartrob_slam::Line::through(a, b).unwrap();
+        let segment = if l.abscissa(a) <= l.abscissa(b) { Segment::new(a, b) } else { Segment::new(b, a) };
+        smartrob_slam::map::MapLine {
+            id: smartrob_slam::map::LineId(id),
+            line: l,
+            covariance: nalgebra::Matrix2::identity() * 1e-6,
+            segment,
+            observations,
+        }
+    }
+
     fn closed_room_at(pose: Pose2, extra: &[(u32, [f64; 4], u32)]) -> MapSnapshot {
-        let line = |id: u32, [ax, ay, bx, by]: [f64; 4], observations: u32| {
-            let (a, b) = (Point2::new(ax, ay), Point2::new(bx, by));
-            let l = smartrob_slam::Line::through(a, b).unwrap();
-            let segment = if l.abscissa(a) <= l.abscissa(b) { Segment::new(a, b) } else { Segment::new(b, a) };
-            smartrob_slam::map::MapLine {
-                id: smartrob_slam::map::LineId(id),
-                line: l,
-                covariance: nalgebra::Matrix2::identity() * 1e-6,
-                segment,
-                observations,
-            }
-        };
+        let line = map_line;
         let corners = [[-2.0, -2.0], [2.0, -2.0], [2.0, 2.0], [-2.0, 2.0]];
         let mut lines: Vec<_> = (0..4)
             .map(|k| {
@@ -1575,18 +1578,7 @@ mod tests {
     /// chain whose two ends lie farther apart than 2 m.
     #[test]
     fn the_missing_face_of_a_box_is_looked_at_from_outside_the_box() {
-        let line = |id: u32, a: [f64; 2], b: [f64; 2]| {
-            let (a, b) = (Point2::new(a[0], a[1]), Point2::new(b[0], b[1]));
-            let l = smartrob_slam::Line::through(a, b).unwrap();
-            let segment = if l.abscissa(a) <= l.abscissa(b) { Segment::new(a, b) } else { Segment::new(b, a) };
-            smartrob_slam::map::MapLine {
-                id: smartrob_slam::map::LineId(id),
-                line: l,
-                covariance: nalgebra::Matrix2::identity() * 1e-6,
-                segment,
-                observations: 50,
-            }
-        };
+        let line = |id: u32, a: [f64; 2], b: [f64; 2]| map_line(id, [a[0], a[1], b[0], b[1]], 50);
         let id = smartrob_slam::map::LineId;
         let links = vec![(id(0), id(1)), (id(0), id(2))];
         let box_of = |width: f64| {
