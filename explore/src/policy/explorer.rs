@@ -501,7 +501,8 @@ pub struct Explorer {
     last_pose: Option<Pose2>,
     progress_anchor: (Point2<f64>, f64),
     stats: ExplorerStats,
-    blacklist: Vec<Point2<f64>>,
+    /// The open ends set aside, with the reason ([`Explorer::set_aside`]).
+    blacklist: Vec<(Point2<f64>, &'static str)>,
     /// The side the wall is kept on now: [`ExplorerConfig::side`], or the other one while an
     /// open end that one pass round its contour left open is followed again.
     side: Side,
@@ -900,8 +901,8 @@ impl Explorer {
         &self.sides
     }
 
-    fn set_aside(&mut self, point: Point2<f64>, reason: &str) {
-        self.blacklist.push(point);
+    fn set_aside(&mut self, point: Point2<f64>, reason: &'static str) {
+        self.blacklist.push((point, reason));
         self.stats.blacklisted.push(Blacklisted { point: [point.x, point.y], reason: reason.to_string() });
     }
 
@@ -1060,7 +1061,7 @@ impl Explorer {
         let chains = map.chains_with(&self.sides);
         loop {
             let mut candidates: Vec<OpenEnd> = open_ends(chains)
-                .filter(|e| self.blacklist.iter().all(|b| (b - e.point).norm() > c.set_aside_radius))
+                .filter(|e| self.blacklist.iter().all(|(b, _)| (b - e.point).norm() > c.set_aside_radius))
                 .copied()
                 .collect();
             if candidates.is_empty() {
@@ -1226,15 +1227,8 @@ impl Explorer {
         let ends: Vec<OpenEnd> = open_ends(map.chains_with(&self.sides)).copied().collect();
         for end in ends {
             let near = |p: &Point2<f64>| (p - end.point).norm() <= c.set_aside_radius;
-            if self.reconsidered.iter().any(near) || !self.blacklist.iter().any(near) {
-                continue;
-            }
-            let set_aside_after_following = self
-                .stats
-                .blacklisted
-                .iter()
-                .any(|b| b.reason == FOLLOWED_OPEN && near(&Point2::new(b.point[0], b.point[1])));
-            if !set_aside_after_following {
+            let set_aside_after_following = self.blacklist.iter().any(|(b, why)| *why == FOLLOWED_OPEN && near(b));
+            if !set_aside_after_following || self.reconsidered.iter().any(near) {
                 continue;
             }
             let goal = self.tip_goal(map, &end).map_or(end.point + end.outward * c.goal_beyond_end, |(goal, _)| goal);
@@ -1250,7 +1244,7 @@ impl Explorer {
                     .filter(|(e, _)| near(e))
                     .any(|(_, g)| (g - goal).norm() <= c.set_aside_radius);
                 if !tried && self.travel_with(time, here, map, &end, 0, Some((goal, radius))) {
-                    self.blacklist.retain(|b| !near(b));
+                    self.blacklist.retain(|(b, _)| !near(b));
                     return true;
                 }
             }
@@ -1543,7 +1537,6 @@ mod tests {
         closed_room_at(Pose2::new(0.0, 0.0, 0.0), extra)
     }
 
-    /// [`closed_room`] with the robot at `pose`.
     /// A map line through `[ax, ay]` and `[bx, by]`, known to a micrometre.
     fn map_line(id: u32, [ax, ay, bx, by]: [f64; 4], observations: u32) -> smartrob_slam::map::MapLine {
         let (a, b) = (Point2::new(ax, ay), Point2::new(bx, by));
@@ -1558,16 +1551,16 @@ mod tests {
         }
     }
 
+    /// [`closed_room`] with the robot at `pose`.
     fn closed_room_at(pose: Pose2, extra: &[(u32, [f64; 4], u32)]) -> MapSnapshot {
-        let line = map_line;
         let corners = [[-2.0, -2.0], [2.0, -2.0], [2.0, 2.0], [-2.0, 2.0]];
         let mut lines: Vec<_> = (0..4)
             .map(|k| {
                 let (a, b) = (corners[k], corners[(k + 1) % 4]);
-                line(k as u32, [a[0], a[1], b[0], b[1]], 50)
+                map_line(k as u32, [a[0], a[1], b[0], b[1]], 50)
             })
             .collect();
-        lines.extend(extra.iter().map(|&(id, ends, n)| line(id, ends, n)));
+        lines.extend(extra.iter().map(|&(id, ends, n)| map_line(id, ends, n)));
         let id = smartrob_slam::map::LineId;
         let links = vec![(id(0), id(1)), (id(1), id(2)), (id(2), id(3)), (id(0), id(3))];
         MapSnapshot::new(pose, Matrix3::identity() * 1e-6, lines, links, ChainConfig::default())
