@@ -11,11 +11,11 @@
 //!    occupied, so every world is closed. (Where walls are drawn anti-aliased gray, as in the
 //!    Willow Garage map, the wall is then the free/unknown border.)
 //! 3. **Drop specks**: occupied pieces (8-connected) of fewer than
-//!    [`ImportOptions::min_obstacle_cells`] pixels that do not touch the image border become free.
-//!    Optionally ([`ImportOptions::open_cells`] = N > 0) the free space is then *opened* by a
-//!    (2N + 1)-pixel square: free pixels that no such square of free pixels covers become
-//!    occupied. This removes laser-ray spikes and slivers narrower than the square while keeping
-//!    axis-aligned corners exact.
+//!    [`ImportOptions::min_obstacle_cells`] pixels (default 30) that do not touch the image border
+//!    become free. Then ([`ImportOptions::open_cells`] = N > 0, default 2) the free space is
+//!    *opened* by a (2N + 1)-pixel square: free pixels that no such square of free pixels covers
+//!    become occupied. This removes laser-ray spikes and slivers narrower than the square while
+//!    keeping axis-aligned corners exact.
 //! 4. **Keep one free region** (4-connected): the one holding `--start` if given, else the
 //!    largest. All other free pixels count as occupied: they are out of the robot's reach. Free
 //!    space reaching the image border is closed by the border (a map painted free outside the
@@ -26,10 +26,21 @@
 //!    contour (written as a closed `[[walls]]` polyline) and one per hole (written as a solid
 //!    `[[polygons]]` obstacle).
 //! 7. **Simplify** each contour by Douglas–Peucker with a tolerance of
-//!    [`ImportOptions::tolerance_cells`] pixels (default 1: the traced staircase is within half a
-//!    pixel of the true border, so one pixel keeps the walls within about one cell of the map),
-//!    halving it for any contour that would then touch itself or another, down to the exact
-//!    staircase.
+//!    [`ImportOptions::tolerance_cells`] pixels (default 2: every vertex kept lies on the traced
+//!    border, and the walls between them stay within two cells of it), halving it for any
+//!    contour that would then touch itself or another, down to the exact staircase.
+//!
+//! Why these defaults (30-pixel specks, opening by 2, 2 cells): the borders of a map built by a
+//! SLAM system from real scans wander a cell or two off a straight wall, and its rooms hold
+//! specks of clutter. Traced at one cell, a straight wall of the map becomes a zigzag of short
+//! faces a few degrees apart, and the simulated scans of it a string of short, tilted segments
+//! that the filter associates badly. Explored with the full EKF at seeds 1–4, the five shared
+//! building maps gave a mean precision of 0.92 with these defaults (15 of 20 runs ≥ 0.95)
+//! against 0.75 (1 of 20) with 30-pixel specks and opening by 2 but one cell, and 0.54 (seeds
+//! 1–2, none) with 3-pixel specks, no opening and one cell, the defaults before (README,
+//! "Generated worlds and imported building maps").
+//! `--tolerance-cells 1 --min-obstacle-cells 3 --open-cells 0` keeps the map closest to its
+//! pixels.
 //! 8. **Start pose**: `--start` if given, else the free pixel farthest from any wall (heading 0),
 //!    which lies in the biggest open space of the kept region.
 
@@ -144,11 +155,12 @@ pub struct ImportOptions {
     /// Start pose in the world frame (x, y metres, heading radians); `None` picks one (module
     /// docs, step 8).
     pub start: Option<Pose2>,
-    /// Douglas–Peucker tolerance, in pixels.
+    /// Douglas–Peucker tolerance, in pixels (default 2; module docs, step 7).
     pub tolerance_cells: f64,
-    /// Occupied specks smaller than this many pixels are dropped.
+    /// Occupied specks smaller than this many pixels are dropped (default 30).
     pub min_obstacle_cells: usize,
-    /// Half-size N of the square that opens the free space (0: no opening; module docs, step 3).
+    /// Half-size N of the square that opens the free space (default 2; 0: no opening; module
+    /// docs, step 3).
     pub open_cells: usize,
     /// The world's name; `None` takes the YAML's file stem.
     pub name: Option<String>,
@@ -156,7 +168,7 @@ pub struct ImportOptions {
 
 impl Default for ImportOptions {
     fn default() -> Self {
-        ImportOptions { start: None, tolerance_cells: 1.0, min_obstacle_cells: 3, open_cells: 0, name: None }
+        ImportOptions { start: None, tolerance_cells: 2.0, min_obstacle_cells: 30, open_cells: 2, name: None }
     }
 }
 

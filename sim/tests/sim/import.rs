@@ -77,13 +77,18 @@ fn a_rectangle_room_gives_four_edges_at_known_places() {
 #[test]
 fn a_pillar_becomes_a_polygon_and_specks_vanish() {
     let dir = temp_dir("pillar");
-    // Room as above with a 10 × 10 px pillar and two 1-px specks.
+    // Room as above with a 10 × 10 px pillar (100 px), two 1-px specks and a 4 × 4 px piece of
+    // clutter (16 px, under the default 30).
     let yaml = write_map(
         &dir,
         200,
         120,
         |c, r| {
-            if (100..110).contains(&c) && (50..60).contains(&r) || (c, r) == (40, 40) || (c, r) == (41, 80) {
+            if (100..110).contains(&c) && (50..60).contains(&r)
+                || (c, r) == (40, 40)
+                || (c, r) == (41, 80)
+                || (130..134).contains(&c) && (30..34).contains(&r)
+            {
                 0
             } else {
                 rectangle_room(c, r)
@@ -94,7 +99,7 @@ fn a_pillar_becomes_a_polygon_and_specks_vanish() {
     let imported = import_map(&yaml, &ImportOptions::default()).unwrap_or_else(|e| panic!("{e}"));
     let w = &imported.world;
     assert_eq!(w.polygons.len(), 1, "{}", imported.toml);
-    assert_eq!(imported.stats.specks, 2);
+    assert_eq!(imported.stats.specks, 3);
     let p = &w.polygons[0];
     assert_eq!(p.points.len(), 4, "{:?}", p.points);
     let xs: Vec<f64> = p.points.iter().map(|q| q.x).collect();
@@ -274,9 +279,11 @@ fn opening_removes_a_narrow_spike_and_keeps_the_room_corners() {
         |c, r| if (60..62).contains(&r) && (2..10).contains(&c) { 254 } else { rectangle_room(c, r) },
         "",
     );
-    let plain = import_map(&yaml, &ImportOptions::default()).unwrap();
+    let plain =
+        import_map(&yaml, &ImportOptions { open_cells: 0, tolerance_cells: 1.0, ..ImportOptions::default() }).unwrap();
     assert!(plain.world.edges().len() > 4, "the spike shows without opening");
-    let opened = import_map(&yaml, &ImportOptions { open_cells: 2, ..ImportOptions::default() }).unwrap();
+    // The default opens by 2 px.
+    let opened = import_map(&yaml, &ImportOptions::default()).unwrap();
     let edges = opened.world.edges();
     assert_eq!(edges.len(), 4, "{edges:?}");
     let (lo, hi) = opened.world.bounding_box();
