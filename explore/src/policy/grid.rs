@@ -285,6 +285,17 @@ impl OccupancyGrid {
         pass(i);
     }
 
+    /// The cells hit by at least `hits` scans more than the beams passing through them cleared
+    /// (log-odds at least `hits` net hits), in index order: what the scans saw repeatedly.
+    pub fn hit_cells(&self, hits: u8) -> impl Iterator<Item = (i32, i32)> + '_ {
+        let least = i16::from(hits) * HIT;
+        self.log_odds
+            .iter()
+            .enumerate()
+            .filter(move |&(_, &l)| l >= least)
+            .map(|(i, _)| ((i % self.width) as i32, (i / self.width) as i32))
+    }
+
     /// True when the cell and every cell within `radius` cells of it (a square) were seen free.
     #[must_use]
     pub fn seen_free_around(&self, c: (i32, i32), radius: i32) -> bool {
