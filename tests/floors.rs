@@ -4,6 +4,7 @@
 use crate::cli::WORLDS;
 use crate::exploration::{explore, verdict, SEEDS};
 use smartrob_explore::{EndReason, RunResult};
+use smartrob_sim::generate::WorldKind;
 use smartrob_slam::filter::FilterKind;
 
 /// Every true edge with its coverage and line error, and every ghost, for failure messages.
@@ -129,7 +130,7 @@ fn generated_floors_close_their_wall_pieces_blunt_corners_and_thin_wall_tips() {
     // the old 20°), seed 5 at two pieces of thick wall between doors (their two faces joined at
     // both jambs, yet not counted closed), seed 3 `stuck` with a thin wall's tip, seen end-on
     // and so invisible to the scanners, against the body's front.
-    assert_generated_floors(&[1, 3, 5]);
+    assert_generated_floors(WorldKind::Mixed, &[1, 3, 5]);
 }
 
 #[test]
@@ -143,19 +144,30 @@ fn open_ends_left_at_the_end_get_a_last_look_a_dead_end_corridor_and_a_box_face_
     // is seen edge-on. Before a run ends, each end set aside after following its contour now
     // gets one travel to the goal the map gives it then, within the tip goal's radius, or to
     // where a chain's missing face between its two ends would be seen from (`gap_goal`).
-    assert_generated_floors(&[43, 59]);
+    assert_generated_floors(WorldKind::Mixed, &[43, 59]);
+}
+
+#[test]
+fn pillars_in_the_middle_of_a_hall_are_looked_at_and_mapped() {
+    // Generated halls, run seed 1, that closed every chain with a grid of 0.35 m (3) and 0.30 m
+    // (88) square pillars 3.5 m or more from the walls never mapped (recall 0.841 and 0.895):
+    // from afar a face gives three readings, too few for a segment, and a box of faces shorter
+    // than `min_contour_segment` is no contour. Before the run ends, what the scans hit but no
+    // line explains is now looked at from nearby, a box from three sides
+    // (`Explorer::look_at_unexplained`).
+    assert_generated_floors(WorldKind::Hall, &[3, 88]);
 }
 
 /// Generated `mixed` floors of these seeds (`smartrob generate --kind mixed --seed N`), run seed
 /// 1, full EKF, each against the floors.
-fn assert_generated_floors(world_seeds: &[u64]) {
+fn assert_generated_floors(kind: WorldKind, world_seeds: &[u64]) {
     use smartrob_explore::{run_exploration, RunConfig};
-    use smartrob_sim::generate::{generate_world, GenerateConfig, WorldKind};
+    use smartrob_sim::generate::{generate_world, GenerateConfig};
     let mut failures = Vec::new();
     for &world_seed in world_seeds {
-        let (_, world) = generate_world(&GenerateConfig::new(WorldKind::Mixed, world_seed)).unwrap();
+        let (_, world) = generate_world(&GenerateConfig::new(kind, world_seed)).unwrap();
         let run = run_exploration(&world, &RunConfig::new(1, FilterKind::Full), &mut |_, _| {}).unwrap();
-        let (line, met) = against_floors(&format!("generated mixed {world_seed}"), &run);
+        let (line, met) = against_floors(&format!("generated {kind:?} {world_seed}"), &run);
         println!("{line}");
         if !met {
             failures.push(format!("{line}\n{}", wall_report(&run)));
