@@ -452,7 +452,16 @@ enum Mode {
     Follow { joined: Point2<f64>, travelled: f64, trail: Vec<(Point2<f64>, f64)>, target: Option<Point2<f64>> },
     /// Drive along a planned path to an open end; `replans` counts the paths planned again after
     /// a known obstacle blocked this travel (each with a wider least clearance).
-    Travel { path: Vec<Point2<f64>>, next: usize, target: Point2<f64>, started: f64, replans: usize },
+    Travel {
+        path: Vec<Point2<f64>>,
+        next: usize,
+        target: Point2<f64>,
+        started: f64,
+        replans: usize,
+        /// A look at a place the map does not explain ([`Explorer::look_at_unexplained`]),
+        /// `target` the place, not an open end.
+        look: bool,
+    },
     /// Back off after a bump, then resume.
     /// `direction` is -1 to reverse, +1 to drive forward (contact behind).
     Backoff { until: f64, turn_until: f64, direction: f64, resume: Box<Mode> },
@@ -855,7 +864,7 @@ impl Explorer {
                 }
                 self.follow(time, scan)
             }
-            Mode::Travel { path, next, target, started, replans } => {
+            Mode::Travel { path, next, target, started, replans, look } => {
                 let target = *target;
                 let join = |here: Point2<f64>| Mode::Follow {
                     joined: here,
@@ -872,15 +881,13 @@ impl Explorer {
                 }
                 let goal = path[*next];
                 if *next + 1 == path.len() && (goal - here).norm() < c.goal_reach {
-                    if self.looked.last() == Some(&target) {
+                    if *look {
                         // A look at what the map did not explain: it has been seen from close
                         // by; go on as the map now says (never follow it: a pillar too round
                         // for lines would be followed for ever). Where lines now lie at it (a
                         // box's faces, too short to be a contour of the chains), its far faces
                         // are looked at from the other two thirds of the way round, once.
-                        let first_view =
-                            !self.pending_views.iter().any(|(p, _)| *p == target) && !self.viewed.contains(&target);
-                        if first_view {
+                        if !self.viewed.contains(&target) {
                             self.viewed.push(target);
                             let lined = map
                                 .lines
@@ -1211,17 +1218,12 @@ impl Explorer {
         only: Option<(Point2<f64>, f64)>,
     ) -> bool {
         let c = self.config;
-        let min_clearance = self.body.half_width + c.min_clearance_margin + c.replan_clearance_step * replans as f64;
         // Stand beyond the open end, on the free side, where the unseen continuation of the
         // wall will come into view; at a thin-wall tip seen from one side, first beside the
         // tip on the unseen side (from the door's middle, beyond the end, the tip's far side
         // is not in view).
         let beyond = (end.point + end.outward * c.goal_beyond_end, c.goal_radius);
-        let clearance = crate::policy::grid::Clearance {
-            least: min_clearance,
-            preferred: c.clearance.max(min_clearance),
-            soft: c.soft_clearance,
-        };
+        let clearance = self.travel_clearance(replans);
         // Where neither goal was ever swept by a scan (an end farther from every pose so far
         // than the scanner's range), stand there all the same: the path may cross unseen space
         // already, and the end comes into view on the way.
@@ -1239,10 +1241,24 @@ impl Explorer {
         if let Some(&last) = path.last() {
             self.travelled_goals.push((end.point, last));
         }
-        self.stats.paths_planned += 1;
-        self.side = c.side;
-        self.mode = Mode::Travel { path, next: 0, target: end.point, started, replans };
+        self.start_travel(path, end.point, started, replans, false);
         true
+    }
+
+    /// The planning clearance of a travel planned for the `replans`-th time: the least
+    /// clearance wider by `replans` × [`ExplorerConfig::replan_clearance_step`].
+    fn travel_clearance(&self, replans: usize) -> crate::policy::grid::Clearance {
+        let c = &self.config;
+        let least = self.body.half_width + c.min_clearance_margin + c.replan_clearance_step * replans as f64;
+        crate::policy::grid::Clearance { least, preferred: c.clearance.max(least), soft: c.soft_clearance }
+    }
+
+    /// Travels along `path` to `target` (an open end, or with `look` a place looked at), the
+    /// wall kept on [`ExplorerConfig::side`] at the end.
+    fn start_travel(&mut self, path: Vec<Point2<f64>>, target: Point2<f64>, started: f64, replans: usize, look: bool) {
+        self.stats.paths_planned += 1;
+        self.side = self.config.side;
+        self.mode = Mode::Travel { path, next: 0, target, started, replans, look };
     }
 
     /// The goal (and its radius) from which the unseen side of a thin-wall tip comes into view,
@@ -1333,12 +1349,7 @@ impl Explorer {
         if c.unexplained_min_cells == 0 || self.recovering {
             return false;
         }
-        let min_clearance = self.body.half_width + c.min_clearance_margin;
-        let clearance = crate::policy::grid::Clearance {
-            least: min_clearance,
-            preferred: c.clearance.max(min_clearance),
-            soft: c.soft_clearance,
-        };
+        let clearance = self.travel_clearance(0);
         while !self.pending_views.is_empty() {
             let k = (0..self.pending_views.len())
                 .min_by(|&a, &b| {
@@ -1347,10 +1358,7 @@ impl Explorer {
                 .unwrap_or(0);
             let (place, goal) = self.pending_views.swap_remove(k);
             if let Some(path) = self.grid.plan(here, goal, clearance, c.face_goal_radius) {
-                self.stats.paths_planned += 1;
-                self.side = c.side;
-                self.looked.push(place);
-                self.mode = Mode::Travel { path, next: 0, target: place, started: time, replans: 0 };
+                self.start_travel(path, place, time, 0, true);
                 return true;
             }
         }
@@ -1378,9 +1386,7 @@ impl Explorer {
             let Some(direction) = away.try_normalize(1e-9) else { continue };
             let goal = nearest + direction * c.look_distance;
             if let Some(path) = self.grid.plan(here, goal, clearance, c.face_goal_radius) {
-                self.stats.paths_planned += 1;
-                self.side = c.side;
-                self.mode = Mode::Travel { path, next: 0, target: nearest, started: time, replans: 0 };
+                self.start_travel(path, nearest, time, 0, true);
                 return true;
             }
         }
