@@ -5,7 +5,11 @@
 //! thread only copies what it needs (the maps, the extraction, the report, at snapshot steps
 //! the joint state covariance, the particle cloud where there is one); turning that into
 //! records (rounding, map differences, chains, correlations, particle decimation), serialising
-//! and compressing run on a worker thread, so that recording costs the run little wall time. A
+//! and compressing run on a worker thread, so that recording costs the run little wall time.
+//! The worker hands every batch back once it has read it, and the run's thread frees it: memory
+//! is freed by the thread that allocated it, so the two threads never wait on each other's
+//! allocator locks (a free across threads takes the other thread's arena lock; freeing the
+//! batches on the worker cost the run 1.6× its wall time). A
 //! step's chains are built once, on the worker: with the explorer's side coverage when the
 //! explorer sends it after the update ([`StepRecorder::note_sides`]), from the map alone
 //! otherwise (a log run).
@@ -24,7 +28,7 @@ use smartrob_slam::filter::{RejectReason, Slam, UpdateReport};
 use smartrob_slam::map::{LineId, MapLine};
 use smartrob_slam::{wrap_angle, Pose2};
 use std::path::Path;
-use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
+use std::sync::mpsc::{channel, sync_channel, Receiver, Sender, SyncSender};
 use std::thread::JoinHandle;
 
 /// Records one [`StepRecord`] per update through a worker thread.
@@ -34,6 +38,8 @@ pub struct StepRecorder {
     /// Messages not yet handed to the worker (sent [`BATCH`] at a time: one wake-up of the
     /// worker per batch instead of one per message).
     batch: Vec<Message>,
+    /// Batches the worker has read, handed back to be freed (and their capacity reused) here.
+    returned: Receiver<Vec<Message>>,
     worker: Option<JoinHandle<Result<(), OutputError>>>,
     /// Updates recorded so far.
     steps: usize,
@@ -185,6 +191,7 @@ impl StepRecorder {
         let snapshot_every = header.snapshot_every.max(1);
         let writer = StepsWriter::create(path, &header)?;
         let (sender, receiver) = sync_channel(QUEUE);
+        let (give_back, returned) = channel();
         let worker = std::thread::Builder::new()
             .name("steps-recorder".to_string())
             .spawn(move || {
@@ -198,12 +205,13 @@ impl StepRecorder {
                     last_links: Vec::new(),
                     last_state: None,
                 };
-                worker.run(&receiver)
+                worker.run(&receiver, &give_back)
             })
             .map_err(|source| OutputError::Io { path: path.to_path_buf(), source })?;
         Ok(StepRecorder {
             sender: Some(sender),
             batch: Vec::with_capacity(BATCH),
+            returned,
             worker: Some(worker),
             steps: 0,
             snapshot_every,
@@ -220,7 +228,19 @@ impl StepRecorder {
     }
 
     fn flush(&mut self) -> Result<(), OutputError> {
-        let batch = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH));
+        // A batch the worker has read, emptied here (its messages freed on this thread), or a
+        // new one.
+        let next = match self.returned.try_recv() {
+            Ok(mut old) => {
+                old.clear();
+                old
+            }
+            Err(_) => Vec::with_capacity(BATCH),
+        };
+        while let Ok(old) = self.returned.try_recv() {
+            drop(old);
+        }
+        let batch = std::mem::replace(&mut self.batch, next);
         if self.sender.as_ref().is_some_and(|s| s.send(batch).is_ok()) {
             Ok(())
         } else {
@@ -312,42 +332,14 @@ struct Worker {
 }
 
 impl Worker {
-    fn run(mut self, receiver: &Receiver<Vec<Message>>) -> Result<(), OutputError> {
+    fn run(mut self, receiver: &Receiver<Vec<Message>>, give_back: &Sender<Vec<Message>>) -> Result<(), OutputError> {
         let mut step = 0;
         // The pending record, and whether its chains are built.
         let mut chains_built = false;
-        for message in receiver.iter().flatten() {
-            match message {
-                Message::Explorer(mode, goal) => {
-                    if let Some(record) = &mut self.pending {
-                        record.explorer = Some(StepExplorer { mode: mode_key(&mode), goal: goal.map(point) });
-                    }
-                }
-                Message::Sides(sides) => {
-                    if !chains_built {
-                        if let Some(mut record) = self.pending.take() {
-                            self.build_chains(&mut record, &sides);
-                            chains_built = true;
-                            self.pending = Some(record);
-                        }
-                    }
-                }
-                Message::Step(raw) => {
-                    if let Some(mut record) = self.pending.take() {
-                        if !chains_built {
-                            self.build_chains(&mut record, &SideCoverage::default());
-                        }
-                        self.writer.write_step(&record)?;
-                    }
-                    let before = std::mem::take(&mut self.last_lines);
-                    self.pending = Some(self.record(step, &raw, &before));
-                    chains_built = false;
-                    self.last_lines = raw.after;
-                    self.last_links = raw.links;
-                    step += 1;
-                }
-                Message::Final(state) => self.last_state = Some(*state),
-            }
+        for batch in receiver {
+            self.read(&batch, &mut step, &mut chains_built)?;
+            // The run's thread frees it; where it has stopped listening, it is freed here.
+            let _ = give_back.send(batch);
         }
         if let Some(mut record) = self.pending.take() {
             if !chains_built {
@@ -360,6 +352,46 @@ impl Worker {
             self.writer.write_step(&record)?;
         }
         self.writer.finish()?;
+        Ok(())
+    }
+
+    /// Reads one batch of messages (left to the run's thread to free: what the worker keeps,
+    /// it copies).
+    fn read(&mut self, batch: &[Message], step: &mut usize, chains_built: &mut bool) -> Result<(), OutputError> {
+        for message in batch {
+            match message {
+                Message::Explorer(mode, goal) => {
+                    if let Some(record) = &mut self.pending {
+                        record.explorer = Some(StepExplorer { mode: mode_key(mode), goal: goal.map(point) });
+                    }
+                }
+                Message::Sides(sides) => {
+                    if !*chains_built {
+                        if let Some(mut record) = self.pending.take() {
+                            self.build_chains(&mut record, sides);
+                            *chains_built = true;
+                            self.pending = Some(record);
+                        }
+                    }
+                }
+                Message::Step(raw) => {
+                    if let Some(mut record) = self.pending.take() {
+                        if !*chains_built {
+                            self.build_chains(&mut record, &SideCoverage::default());
+                        }
+                        self.writer.write_step(&record)?;
+                    }
+                    let before = std::mem::take(&mut self.last_lines);
+                    self.pending = Some(self.record(*step, raw, &before));
+                    *chains_built = false;
+                    self.last_lines = before;
+                    self.last_lines.clone_from(&raw.after);
+                    self.last_links.clone_from(&raw.links);
+                    *step += 1;
+                }
+                Message::Final(state) => self.last_state = Some((**state).clone()),
+            }
+        }
         Ok(())
     }
 
