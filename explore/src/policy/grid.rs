@@ -1,6 +1,14 @@
 //! An occupancy grid built from scans at the estimated poses, and collision-free paths on it with
-//! the robot's clearance (A* from the `pathfinding` crate). Entry points: [`OccupancyGrid`],
+//! the robot's clearance (A* over the cells). Entry points: [`OccupancyGrid`],
 //! [`OccupancyGrid::plan`], [`Clearance`].
+//!
+//! The A* is the grid's own ([`astar`]), not a general graph search's: it keeps the cost and
+//! parent of each cell in arrays the size of the grid (stamped per search, so never cleared)
+//! instead of a hash map, which made planning a fifth of a large building's run. It expands
+//! cells in the same order as the `pathfinding` crate's `astar` (the same heap, ordered by
+//! estimated cost then by the greater cost so far), so it finds the same path. The clearance
+//! map the search reads is kept while the grid does not change (a travel tries up to four goals
+//! in a row).
 //!
 //! Paths keep the preferred clearance wherever space allows and come down to the least one only
 //! where they must (a door barely wider than the robot): cells closer than the preferred clearance
@@ -11,8 +19,10 @@
 //! cells closer to one than the clearance, never.
 
 use nalgebra::Point2;
-use pathfinding::prelude::astar;
 use smartrob_slam::Pose2;
+use std::cell::RefCell;
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
 
 /// Log-odds added to a cell a beam ends in.
 const HIT: i16 = 6;
@@ -53,6 +63,19 @@ pub struct OccupancyGrid {
     hits: Vec<(i32, i32)>,
     /// Cells held occupied whatever the beams say ([`OccupancyGrid::pin_occupied`]).
     pinned: std::collections::HashSet<(i32, i32)>,
+    /// Changes so far (scans inserted, cells pinned, growths): what the cached clearance map
+    /// was computed for.
+    version: u64,
+    /// Scratch of the planner: the last clearance map and the A* arrays.
+    planner: RefCell<Planner>,
+}
+
+/// The planner's scratch, reused from one search to the next.
+#[derive(Debug, Clone, Default)]
+struct Planner {
+    /// The last clearance map: (grid version, cap's bits, distances).
+    clearance: Option<(u64, u64, Vec<f64>)>,
+    search: Search,
 }
 
 /// Which cells may end a planned path.
@@ -92,6 +115,8 @@ impl OccupancyGrid {
             seen: vec![false; width * height],
             hits: Vec::new(),
             pinned: std::collections::HashSet::new(),
+            version: 0,
+            planner: RefCell::default(),
         }
     }
 
@@ -107,6 +132,8 @@ impl OccupancyGrid {
             seen: Vec::new(),
             hits: Vec::new(),
             pinned: std::collections::HashSet::new(),
+            version: 0,
+            planner: RefCell::default(),
         }
     }
 
@@ -145,6 +172,8 @@ impl OccupancyGrid {
             grown.pinned = self.pinned.iter().map(|&(x, y)| (x + dx, y + dy)).collect();
         }
         grown.hits = std::mem::take(&mut self.hits);
+        grown.version = self.version + 1;
+        grown.planner = std::mem::take(&mut self.planner);
         *self = grown;
     }
 
@@ -191,6 +220,7 @@ impl OccupancyGrid {
     /// say: things too thin for the beams to keep them occupied (table legs a few centimetres
     /// across, which the rays passing beside them sweep free) that turned out to stay in the way.
     pub fn pin_occupied(&mut self, points: &[Point2<f64>]) {
+        self.version += 1;
         for p in points {
             if let Some(c) = self.cell_of(*p) {
                 self.pinned.insert(c);
@@ -224,6 +254,7 @@ impl OccupancyGrid {
     /// grid are skipped.
     pub fn insert_scan(&mut self, pose_map_robot: Pose2, hits_in_robot: &[Point2<f64>]) {
         let Some(start) = self.cell_of(Point2::new(pose_map_robot.x, pose_map_robot.y)) else { return };
+        self.version += 1;
         let mut hits = std::mem::take(&mut self.hits);
         hits.clear();
         hits.extend(hits_in_robot.iter().filter_map(|hit| self.cell_of(pose_map_robot.transform_point(*hit))));
@@ -304,8 +335,9 @@ impl OccupancyGrid {
 
     /// Distance (metres, 8-neighbour chamfer) from each cell to the nearest occupied cell, capped
     /// at `cap`.
-    fn obstacle_distance(&self, cap: f64) -> Vec<f64> {
-        let mut dist = vec![cap; self.width * self.height];
+    fn obstacle_distance(&self, cap: f64, mut dist: Vec<f64>) -> Vec<f64> {
+        dist.clear();
+        dist.resize(self.width * self.height, cap);
         let mut queue = std::collections::VecDeque::new();
         for (i, d) in dist.iter_mut().enumerate() {
             if self.seen[i] && self.log_odds[i] > 0 {
@@ -376,7 +408,16 @@ impl OccupancyGrid {
         let start = self.cell_of(from)?;
         let Clearance { least: clearance, preferred, soft } = clearance;
         let preferred = preferred.max(clearance);
-        let dist = self.obstacle_distance(soft.max(preferred) + 0.5);
+        let cap = soft.max(preferred) + 0.5;
+        let mut planner = self.planner.borrow_mut();
+        let Planner { clearance: cached, search } = &mut *planner;
+        let fresh =
+            cached.as_ref().is_some_and(|(version, bits, _)| *version == self.version && *bits == cap.to_bits());
+        if !fresh {
+            let buffer = cached.take().map(|(_, _, d)| d).unwrap_or_default();
+            *cached = Some((self.version, cap.to_bits(), self.obstacle_distance(cap, buffer)));
+        }
+        let dist = cached.as_ref().map_or(&[][..], |(_, _, d)| &d[..]);
         let passable = |c: (i32, i32), need: f64| self.index(c).is_some_and(|i| dist[i] >= need);
         // The start may lie inside the clearance band (the robot is following a wall): allow a
         // smaller clearance there.
@@ -412,45 +453,32 @@ impl OccupancyGrid {
         let goal = *goal_cells.iter().min_by_key(|c| {
             (c.0 - self.cell_of(to).map_or(0, |g| g.0)).pow(2) + (c.1 - self.cell_of(to).map_or(0, |g| g.1)).pow(2)
         })?;
-        let successors = |&c: &(i32, i32)| {
-            let mut out = Vec::with_capacity(8);
-            for (dx, dy, base) in [
-                (1, 0, 10u32),
-                (-1, 0, 10),
-                (0, 1, 10),
-                (0, -1, 10),
-                (1, 1, 14),
-                (1, -1, 14),
-                (-1, 1, 14),
-                (-1, -1, 14),
-            ] {
-                let n = (c.0 + dx, c.1 + dy);
-                let Some(i) = self.index(n) else { continue };
-                let near_start =
-                    (n.0 - start.0).abs() + (n.1 - start.1).abs() <= (clearance / self.resolution) as i32 * 2;
-                let need = if near_start { clearance * 0.5 } else { clearance };
-                if dist[i] < need {
-                    continue;
-                }
-                let mut cost = base;
-                if !self.seen[i] {
-                    cost *= 3;
-                }
-                if dist[i] < soft {
-                    cost += ((soft - dist[i]) / self.resolution) as u32 * 3;
-                }
-                if dist[i] < preferred {
-                    cost += ((preferred - dist[i]) / self.resolution).ceil() as u32 * 40;
-                }
-                out.push((n, cost));
+        let near = (clearance / self.resolution) as i32 * 2;
+        // Moving into cell `i` at `n`, `base` the step's length cost: its cost, `None` where
+        // the cell is too close to an obstacle.
+        let step_cost = |n: (i32, i32), i: usize, base: u32| -> Option<u32> {
+            let near_start = (n.0 - start.0).abs() + (n.1 - start.1).abs() <= near;
+            let need = if near_start { clearance * 0.5 } else { clearance };
+            if dist[i] < need {
+                return None;
             }
-            out
+            let mut cost = base;
+            if !self.seen[i] {
+                cost *= 3;
+            }
+            if dist[i] < soft {
+                cost += ((soft - dist[i]) / self.resolution) as u32 * 3;
+            }
+            if dist[i] < preferred {
+                cost += ((preferred - dist[i]) / self.resolution).ceil() as u32 * 40;
+            }
+            Some(cost)
         };
-        let heuristic = |c: &(i32, i32)| {
+        let heuristic = |c: (i32, i32)| {
             let (dx, dy) = ((c.0 - goal.0).unsigned_abs(), (c.1 - goal.1).unsigned_abs());
             10 * dx.max(dy) + 4 * dx.min(dy)
         };
-        let (cells, _) = astar(&start, successors, heuristic, |c| *c == goal)?;
+        let cells = search.astar(self.width, self.height, start, goal, step_cost, heuristic)?;
         let mut path = vec![from];
         // Keep every fourth cell: the follower smooths the rest.
         for (k, c) in cells.iter().enumerate().skip(1) {
@@ -459,6 +487,124 @@ impl OccupancyGrid {
             }
         }
         Some(path)
+    }
+}
+
+/// One entry of the A* queue: a cell reached at `cost`, `estimated` with the heuristic added.
+/// Ordered as the `pathfinding` crate orders its entries (the least estimate first, then the
+/// greatest cost), so that both expand cells in the same order.
+#[derive(Debug, Clone, Copy)]
+struct Queued {
+    estimated: u32,
+    cost: u32,
+    cell: u32,
+}
+
+impl PartialEq for Queued {
+    fn eq(&self, other: &Self) -> bool {
+        self.estimated == other.estimated && self.cost == other.cost
+    }
+}
+
+impl Eq for Queued {}
+
+impl PartialOrd for Queued {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for Queued {
+    fn cmp(&self, other: &Self) -> Ordering {
+        other.estimated.cmp(&self.estimated).then_with(|| self.cost.cmp(&other.cost))
+    }
+}
+
+/// The A* arrays over the grid's cells: the best cost so far and the parent of each cell
+/// reached in the search stamped `epoch` (cells with another stamp are unreached).
+#[derive(Debug, Clone, Default)]
+struct Search {
+    epoch: u32,
+    stamp: Vec<u32>,
+    cost: Vec<u32>,
+    parent: Vec<u32>,
+    queue: BinaryHeap<Queued>,
+}
+
+/// No parent (the start).
+const NO_PARENT: u32 = u32::MAX;
+
+/// The eight moves between cells, in the order they are tried, with their length costs
+/// (10 straight, 14 diagonal).
+const MOVES: [(i32, i32, u32); 8] =
+    [(1, 0, 10), (-1, 0, 10), (0, 1, 10), (0, -1, 10), (1, 1, 14), (1, -1, 14), (-1, 1, 14), (-1, -1, 14)];
+
+impl Search {
+    /// The cheapest path of cells from `start` to `goal` on a `width` × `height` grid (both
+    /// ends included), `step_cost(cell, index, length cost)` the cost of moving into a cell
+    /// (`None`: impassable), `heuristic` a lower bound of the cost to the goal.
+    fn astar(
+        &mut self,
+        width: usize,
+        height: usize,
+        start: (i32, i32),
+        goal: (i32, i32),
+        step_cost: impl Fn((i32, i32), usize, u32) -> Option<u32>,
+        heuristic: impl Fn((i32, i32)) -> u32,
+    ) -> Option<Vec<(i32, i32)>> {
+        let cells = width * height;
+        if self.stamp.len() != cells || self.epoch == u32::MAX {
+            self.stamp.clear();
+            self.stamp.resize(cells, 0);
+            self.cost.resize(cells, 0);
+            self.parent.resize(cells, NO_PARENT);
+            self.epoch = 0;
+        }
+        self.epoch += 1;
+        let epoch = self.epoch;
+        let index = |c: (i32, i32)| {
+            (c.0 >= 0 && c.1 >= 0 && (c.0 as usize) < width && (c.1 as usize) < height)
+                .then(|| c.1 as usize * width + c.0 as usize)
+        };
+        let at = |i: usize| ((i % width) as i32, (i / width) as i32);
+        let first = index(start)?;
+        self.queue.clear();
+        self.queue.push(Queued { estimated: 0, cost: 0, cell: first as u32 });
+        self.stamp[first] = epoch;
+        self.cost[first] = 0;
+        self.parent[first] = NO_PARENT;
+        while let Some(Queued { cost, cell, .. }) = self.queue.pop() {
+            let i = cell as usize;
+            let c = at(i);
+            if c == goal {
+                let mut path = vec![c];
+                let mut k = self.parent[i];
+                while k != NO_PARENT {
+                    path.push(at(k as usize));
+                    k = self.parent[k as usize];
+                }
+                path.reverse();
+                return Some(path);
+            }
+            // A cell queued again on a cheaper way: only its cheapest entry expands it.
+            if cost > self.cost[i] {
+                continue;
+            }
+            for (dx, dy, base) in MOVES {
+                let n = (c.0 + dx, c.1 + dy);
+                let Some(j) = index(n) else { continue };
+                let Some(step) = step_cost(n, j, base) else { continue };
+                let new_cost = cost + step;
+                if self.stamp[j] == epoch && self.cost[j] <= new_cost {
+                    continue;
+                }
+                self.stamp[j] = epoch;
+                self.cost[j] = new_cost;
+                self.parent[j] = cell;
+                self.queue.push(Queued { estimated: new_cost + heuristic(n), cost: new_cost, cell: j as u32 });
+            }
+        }
+        None
     }
 }
 
@@ -588,6 +734,63 @@ mod tests {
         let path = grid.plan(from, Point2::new(2.3, 1.0), Clearance::uniform(0.3), 0.2).expect("a way round");
         let top = path.iter().map(|p| p.y).fold(f64::MIN, f64::max);
         assert!(top > 2.6, "round the top of the row: highest point {top:.2} m");
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(300))]
+        /// The grid's own A* finds exactly the path of the `pathfinding` crate's `astar` (the
+        /// planner's results before it had its own) on random grids with walls, costly cells
+        /// and ties, or no path where that finds none.
+        #[test]
+        fn the_grid_astar_finds_the_path_of_the_pathfinding_crate(
+            width in 2usize..40,
+            height in 2usize..40,
+            seed in 0u64..u64::MAX,
+            blocked in 0.0f64..0.5,
+        ) {
+            // A splitmix64 stream from the seed: uniform in [0, 1).
+            let mut state = seed;
+            let mut uniform = || {
+                state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+                let mut z = state;
+                z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+                z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+                (z ^ (z >> 31)) as f64 / 2f64.powi(64)
+            };
+            // Per cell: impassable, or an extra cost (mostly none, so that ties abound).
+            let cells: Vec<Option<u32>> = (0..width * height)
+                .map(|_| (uniform() >= blocked).then(|| if uniform() < 0.8 { 0 } else { (uniform() * 50.0) as u32 }))
+                .collect();
+            let mut pick = || ((uniform() * width as f64) as i32, (uniform() * height as f64) as i32);
+            let (start, goal) = (pick(), pick());
+            let index = |c: (i32, i32)| {
+                (c.0 >= 0 && c.1 >= 0 && (c.0 as usize) < width && (c.1 as usize) < height)
+                    .then(|| c.1 as usize * width + c.0 as usize)
+            };
+            let step_cost = |_: (i32, i32), i: usize, base: u32| cells[i].map(|extra| base + extra);
+            let heuristic = |c: (i32, i32)| {
+                let (dx, dy) = ((c.0 - goal.0).unsigned_abs(), (c.1 - goal.1).unsigned_abs());
+                10 * dx.max(dy) + 4 * dx.min(dy)
+            };
+            let successors = |&c: &(i32, i32)| {
+                MOVES
+                    .iter()
+                    .filter_map(|&(dx, dy, base)| {
+                        let n = (c.0 + dx, c.1 + dy);
+                        let i = index(n)?;
+                        step_cost(n, i, base).map(|cost| (n, cost))
+                    })
+                    .collect::<Vec<_>>()
+            };
+            let expected = pathfinding::prelude::astar(&start, successors, |c| heuristic(*c), |c| *c == goal)
+                .map(|(path, _)| path);
+            let mut search = Search::default();
+            // Twice with the same scratch: a second search must not see the first's cells.
+            for _ in 0..2 {
+                let found = search.astar(width, height, start, goal, step_cost, heuristic);
+                proptest::prop_assert_eq!(&found, &expected);
+            }
+        }
     }
 
     #[test]
