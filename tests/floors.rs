@@ -158,6 +158,17 @@ fn pillars_in_the_middle_of_a_hall_are_looked_at_and_mapped() {
     assert_generated_floors(WorldKind::Hall, &[3, 88]);
 }
 
+#[test]
+fn a_blunt_vertex_fitted_past_and_a_stub_on_a_face_leave_nothing_open() {
+    // Generated mixed floors, run seed 1, that ended `no_reachable_open_ends` with every wall
+    // mapped. 754: an island's 11.5° vertex, both faces fitted on past it, one by 0.34 m: more
+    // than the 0.3 m an end may fall short of a corner, less than the 0.50 m overshoot allowed
+    // at that angle, which the corner test now applies to an end past the vertex. 743: a 6 cm
+    // piece 19° off a box's face seen 1,801 times, its end open; a segment that short has no
+    // direction to compare, and is now a weak duplicate of the face it lies along.
+    assert_generated_floors(WorldKind::Mixed, &[743, 754]);
+}
+
 /// Generated `mixed` floors of these seeds (`smartrob generate --kind mixed --seed N`), run seed
 /// 1, full EKF, each against the floors.
 fn assert_generated_floors(kind: WorldKind, world_seeds: &[u64]) {

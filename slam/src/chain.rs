@@ -5,11 +5,12 @@
 //!
 //! An end of a map segment is joined when one of these holds:
 //! - **Corner**: its line and another's intersect (at an angle of at least
-//!   [`ChainConfig::min_corner_angle`]) near an endpoint of both segments: within
-//!   [`ChainConfig::link_tolerance`] when an extracted corner linked them, within the tighter
-//!   [`ChainConfig::corner_tolerance`] on geometry alone, neither segment running on past the
-//!   intersection by more than [`ChainConfig::max_corner_overshoot`] (more at shallow angles:
-//!   [`ChainConfig::corner_overshoot_offset`]). Both ends are joined. A segment that runs on
+//!   [`ChainConfig::min_corner_angle`]) near an endpoint of both segments: an end falling short
+//!   of the intersection by at most [`ChainConfig::link_tolerance`] when an extracted corner
+//!   linked them, by at most the tighter [`ChainConfig::corner_tolerance`] on geometry alone, an
+//!   end running on past it by at most [`ChainConfig::max_corner_overshoot`] (more at shallow
+//!   angles: [`ChainConfig::corner_overshoot_offset`], even where that is more than the
+//!   tolerance). Both ends are joined. A segment that runs on
 //!   past another's end by more is the bar of a T-junction (below), its own end still open: a
 //!   wall that goes on beyond a room's corner to a door jamb.
 //! - **Shallow continuation**: lines at less than [`ChainConfig::min_corner_angle`] (where their
@@ -52,7 +53,8 @@
 //! **Weak duplicates are not contours.** A line seen at most a tenth as often
 //! ([`ChainConfig::duplicate_ratio`]) as another, whose segment lies along the other's (both of
 //! its ends within [`ChainConfig::duplicate_distance`] of the other's segment, directions within
-//! [`ChainConfig::duplicate_angle`]), is a second, poor estimate of the same wall (a segment
+//! [`ChainConfig::duplicate_angle`]; a segment shorter than twice that distance, whose direction
+//! is within its own noise, at any angle), is a second, poor estimate of the same wall (a segment
 //! fitted across a corner, say). It is left out of the chains: its ends lie on the wall it
 //! duplicates, and no viewpoint could ever close them. The map keeps the line all the same.
 //!
@@ -472,7 +474,11 @@ fn weak_duplicate(line: &MapLine, other: &MapLine, config: &ChainConfig) -> bool
     if other.id == line.id || other.observations < line.observations.saturating_mul(config.duplicate_ratio) {
         return false;
     }
-    if line.line.direction().dot(&other.line.direction()).abs() < config.duplicate_angle.cos() {
+    // A segment shorter than twice the distance has no direction worth comparing (mixed 743:
+    // a 6 cm piece 19° off a box's face seen 1,801 times, left at the face's end by the end
+    // trim): its ends lying along the other's segment say enough.
+    let short = line.length() < 2.0 * config.duplicate_distance;
+    if !short && line.line.direction().dot(&other.line.direction()).abs() < config.duplicate_angle.cos() {
         return false;
     }
     line.segment.points().iter().all(|&p| other.segment.distance_to_point(p) <= config.duplicate_distance)
@@ -508,10 +514,10 @@ enum Junction {
     Tee { end: usize, of_first: bool },
 }
 
-/// How `a` and `b` meet, if they do: a corner when their lines' intersection lies within
-/// `tolerance` (along each line) of one end of each segment, neither running on past it by more
-/// than [`ChainConfig::max_corner_overshoot`] (more at a shallow corner); else a T-junction when it lies within
-/// [`ChainConfig::corner_tolerance`] of an end of one and inside the other.
+/// How `a` and `b` meet, if they do: a corner when one end of each segment falls short of their
+/// lines' intersection by at most `tolerance` (along its line) or runs on past it by at most
+/// [`ChainConfig::max_corner_overshoot`] (more at a shallow corner); else a T-junction when it
+/// lies within [`ChainConfig::corner_tolerance`] of an end of one and inside the other.
 fn junction(a: &MapLine, b: &MapLine, tolerance: f64, config: &ChainConfig, sin_min_angle: f64) -> Option<Junction> {
     let tee_tolerance = config.corner_tolerance;
     // det: the sine of the angle between the lines.
@@ -520,9 +526,12 @@ fn junction(a: &MapLine, b: &MapLine, tolerance: f64, config: &ChainConfig, sin_
         return None;
     }
     let max_overshoot = config.max_corner_overshoot.max(config.corner_overshoot_offset / det.abs());
+    // An end that falls short of the corner may lie up to `tolerance` from it, one that runs
+    // on past it up to the overshoot (at a shallow corner more than the tolerance).
     let near = |l: &MapLine| {
         let past = past_point(l, corner);
-        nearest_of(past, tolerance).filter(|&end| past[end] <= max_overshoot)
+        nearest_of(past, tolerance.max(max_overshoot))
+            .filter(|&end| past[end] <= max_overshoot && (past[end] >= 0.0 || -past[end] <= tolerance))
     };
     match (near(a), near(b)) {
         (Some(ea), Some(eb)) => Some(Junction::Corner(ea, eb)),
@@ -765,6 +774,18 @@ mod tests {
         let lines = vec![segment(0, (-3.0, 0.0), (0.21, 0.0)), segment(1, (0.0, 0.0), (0.0, 3.0))];
         let chains = build_chains(&lines, &[], &ChainConfig::default());
         assert_eq!(chains[0].open_ends.len(), 3, "{chains:?}");
+        // A polygon's 11.5° vertex (mixed 754): both faces fitted on past it, one by 0.34 m,
+        // more than the 0.3 m an end may fall short of a corner, less than the 0.50 m overshoot
+        // allowed at that angle. Joined; at 0.55 m the bar of a T-junction.
+        let turn = 11.5f64.to_radians();
+        let (c, s) = (turn.cos(), turn.sin());
+        for (past, joined) in [(0.34, true), (0.55, false)] {
+            let lines =
+                vec![segment(0, (-1.0, 0.0), (past, 0.0)), segment(1, (-0.2 * c, -0.2 * s), (1.7 * c, 1.7 * s))];
+            let chains = build_chains(&lines, &[], &ChainConfig::default());
+            let open = chains.iter().map(|c| c.open_ends.len()).sum::<usize>();
+            assert_eq!(open, if joined { 2 } else { 3 }, "{past} m past: {chains:?}");
+        }
     }
 
     #[test]
@@ -1136,6 +1157,15 @@ mod tests {
             l[4].observations = 2;
             l
         };
+        // A 6 cm piece at 19° on the wall, seen twice, has no direction to speak of: left out.
+        let stub = {
+            let mut l = lines.clone();
+            l[4] = segment(4, (2.0, 0.01), (2.057, -0.01));
+            l[4].observations = 2;
+            l
+        };
+        let chains = build_chains(&stub, &[], &config);
+        assert!(chains.len() == 1 && chains[0].closed && !chains[0].lines.contains(&LineId(4)), "stub: {chains:#?}");
         for (what, case) in [("often", often), ("off", off), ("steep", steep)] {
             let chains = build_chains(&case, &[], &config);
             assert!(chains.iter().any(|c| c.lines.contains(&LineId(4))), "{what}: {chains:#?}");
