@@ -103,7 +103,7 @@ fn a_robot_wedged_on_the_spot_gets_out_and_closes_every_chain_mixed_250() {
 /// a wider clearance, through the room's 1.55 m door. Found on mixed 201–400. Run as found,
 /// without the map's end trim (`DropConfig::end_trim`; with it the robot takes another way and
 /// no travel is stopped there), without the corner's overshoot limit
-/// (`ChainConfig::max_corner_overshoot`), without the vertex-bridge rule
+/// (`ChainConfig::max_corner_overshoot`, `corner_overshoot_offset`), without the vertex-bridge rule
 /// (`MergeConfig::vertex_bridge_max_turn`), without the nearest point's band
 /// (`ExplorerConfig::nearest_band`) and the start's still time (`ExplorerConfig::still_time`),
 /// and with the extractor's split at 5 cm (now 2.5 cm in simulated runs).
@@ -114,6 +114,7 @@ fn a_travel_stopped_at_a_door_the_body_does_not_clear_takes_a_wider_way_in_mixed
     let mut config = RunConfig::new(1, FilterKind::Full);
     config.slam.drop.end_trim = 0.0;
     config.slam.chain.max_corner_overshoot = f64::INFINITY;
+    config.slam.chain.corner_overshoot_offset = 0.0;
     config.slam.merge.vertex_bridge_max_turn = 0.0;
     config.extraction.split_distance = 0.05;
     config.explorer.nearest_band = 0.0;

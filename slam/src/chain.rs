@@ -84,8 +84,9 @@ pub struct ChainConfig {
     /// The same when an extracted corner linked the two lines, metres (default 0.6).
     pub link_tolerance: f64,
     /// Farthest a joined end may run on past the corner, metres (default 0.15; the tolerances
-    /// above are for ends that fall short of it, as extracted segments do), or, at a shallow
-    /// corner, [`ChainConfig::corner_overshoot_offset`] / sin(angle) where that is more. A
+    /// above are for ends that fall short of it, as extracted segments do, and bound this too),
+    /// or, at a shallow corner, [`ChainConfig::corner_overshoot_offset`] / sin(angle) where that
+    /// is more (even more than the tolerance). A
     /// segment that runs on past another's end by more is the bar of a T-junction, its own end
     /// a frontier: a wall that goes on beyond the room's corner to a door jamb (mixed 312: a
     /// partition running 0.57 m past the corner into a 0.96 m door was taken for the corner,
@@ -525,9 +526,10 @@ fn junction(a: &MapLine, b: &MapLine, tolerance: f64, config: &ChainConfig, sin_
     if det.abs() < sin_min_angle {
         return None;
     }
-    let max_overshoot = config.max_corner_overshoot.max(config.corner_overshoot_offset / det.abs());
     // An end that falls short of the corner may lie up to `tolerance` from it, one that runs
-    // on past it up to the overshoot (at a shallow corner more than the tolerance).
+    // on past it up to the overshoot limit (never more than the tolerance, but at a shallow
+    // corner, where the other face's first readings are fitted with this one).
+    let max_overshoot = config.max_corner_overshoot.min(tolerance).max(config.corner_overshoot_offset / det.abs());
     let near = |l: &MapLine| {
         let past = past_point(l, corner);
         nearest_of(past, tolerance.max(max_overshoot))
