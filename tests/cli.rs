@@ -327,6 +327,25 @@ fn an_unwritable_output_names_the_path_and_its_cause_once() {
     assert!(!err.contains("panicked"), "{err}");
 }
 
+/// A map whose image is missing, and a map YAML that is missing: the file and the cause, the
+/// cause once, exit code 2, nothing written.
+#[test]
+fn import_map_names_a_missing_image_or_yaml_and_its_cause_once() {
+    let dir = temp_dir("import-missing");
+    let yaml = dir.join("map.yaml");
+    std::fs::write(&yaml, "image: nothere.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n").unwrap();
+    for (input, named) in [(yaml.clone(), "nothere.pgm"), (dir.join("none.yaml"), "none.yaml")] {
+        let world = dir.join("world.toml");
+        let out = smartrob().arg("import-map").arg(&input).arg("--out").arg(&world).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{}", stderr_of(&out));
+        let err = stderr_of(&out);
+        assert!(err.contains(named) && err.contains("caused by"), "{err}");
+        let cause = err.lines().find_map(|l| l.trim().strip_prefix("caused by: ")).unwrap().to_string();
+        assert_eq!(err.matches(cause.as_str()).count(), 1, "the cause is printed once: {err}");
+        assert!(!world.exists(), "nothing is written");
+    }
+}
+
 #[test]
 fn compare_writes_both_runs_and_their_replay_and_takes_quiet() {
     let dir = temp_dir("compare");

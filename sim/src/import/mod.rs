@@ -213,7 +213,7 @@ pub struct ImportStats {
 #[non_exhaustive]
 pub enum ImportError {
     /// A file could not be read.
-    #[error("{file}: cannot read: {source}")]
+    #[error("{file}: cannot read")]
     Io {
         /// The file.
         file: String,
@@ -240,7 +240,7 @@ pub enum ImportError {
         problem: String,
     },
     /// The image named by the YAML cannot be read.
-    #[error("{file}: image {image} named by the map: {source}")]
+    #[error("{file}: cannot read the image {image} the map names")]
     MissingImage {
         /// The YAML file.
         file: String,
