@@ -425,7 +425,8 @@ pub fn eval(args: &EvalArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The world files named on the command line, folders expanded to their `.toml` files (sorted).
+/// The world files named on the command line, folders expanded to their `.toml` files (sorted);
+/// a folder without one is an error (a mistyped folder would give an empty table).
 fn world_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
     let mut files = Vec::new();
     for w in paths {
@@ -435,6 +436,9 @@ fn world_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
                 .filter_map(|e| e.ok().map(|e| e.path()))
                 .filter(|p| p.extension().is_some_and(|e| e == "toml"))
                 .collect();
+            if found.is_empty() {
+                bail!("the folder {} holds no world file (*.toml)", w.display());
+            }
             found.sort();
             files.extend(found);
         } else {

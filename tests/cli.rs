@@ -327,6 +327,18 @@ fn an_unwritable_output_names_the_path_and_its_cause_once() {
     assert!(!err.contains("panicked"), "{err}");
 }
 
+/// `batch` on a folder without a world file (a mistyped folder) is an error, not an empty table.
+#[test]
+fn batch_on_a_folder_without_worlds_says_so() {
+    let dir = temp_dir("batch-empty");
+    std::fs::write(dir.join("notes.txt"), "no worlds here").unwrap();
+    let out = smartrob().arg("batch").arg(&dir).arg("--quiet").output().unwrap();
+    assert_eq!(out.status.code(), Some(2), "{}", stderr_of(&out));
+    let err = stderr_of(&out);
+    assert!(err.contains("holds no world file") && err.contains("batch-empty"), "{err}");
+    assert!(String::from_utf8_lossy(&out.stdout).trim().is_empty(), "no table is printed");
+}
+
 /// A map whose image is missing, and a map YAML that is missing: the file and the cause, the
 /// cause once, exit code 2, nothing written.
 #[test]
