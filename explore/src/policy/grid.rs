@@ -2,7 +2,7 @@
 //! the robot's clearance (A* over the cells). Entry points: [`OccupancyGrid`],
 //! [`OccupancyGrid::plan`], [`Clearance`].
 //!
-//! The A* is the grid's own ([`astar`]), not a general graph search's: it keeps the cost and
+//! The A* is the grid's own (`Search::astar`), not a general graph search's: it keeps the cost and
 //! parent of each cell in arrays the size of the grid (stamped per search, so never cleared)
 //! instead of a hash map, which made planning a fifth of a large building's run. It expands
 //! cells in the same order as the `pathfinding` crate's `astar` (the same heap, ordered by
