@@ -53,8 +53,8 @@
 //! **Weak duplicates are not contours.** A line seen at most a tenth as often
 //! ([`ChainConfig::duplicate_ratio`]) as another, whose segment lies along the other's (both of
 //! its ends within [`ChainConfig::duplicate_distance`] of the other's segment, directions within
-//! [`ChainConfig::duplicate_angle`]; a segment shorter than twice that distance, whose direction
-//! is within its own noise, at any angle), is a second, poor estimate of the same wall (a segment
+//! [`ChainConfig::duplicate_angle`]; a segment shorter than twice
+//! [`ChainConfig::duplicate_distance`], whose direction is within its own noise, at any angle), is a second, poor estimate of the same wall (a segment
 //! fitted across a corner, say). It is left out of the chains: its ends lie on the wall it
 //! duplicates, and no viewpoint could ever close them. The map keeps the line all the same.
 //!
