@@ -169,8 +169,8 @@ fn a_blunt_vertex_fitted_past_and_a_stub_on_a_face_leave_nothing_open() {
     assert_generated_floors(WorldKind::Mixed, &[743, 754]);
 }
 
-/// Generated `mixed` floors of these seeds (`smartrob generate --kind mixed --seed N`), run seed
-/// 1, full EKF, each against the floors.
+/// Generated floors of `kind` and these seeds (`smartrob generate --kind KIND --seed N`), run
+/// seed 1, full EKF, each against the floors.
 fn assert_generated_floors(kind: WorldKind, world_seeds: &[u64]) {
     use smartrob_explore::{run_exploration, RunConfig};
     use smartrob_sim::generate::{generate_world, GenerateConfig};

@@ -889,10 +889,7 @@ impl Explorer {
                         // are looked at from the other two thirds of the way round, once.
                         if !self.viewed.contains(&target) {
                             self.viewed.push(target);
-                            let lined = map
-                                .lines
-                                .iter()
-                                .any(|l| (l.segment.closest_point(target) - target).norm() <= c.unexplained_distance);
+                            let lined = !unexplained(map, target, c.unexplained_distance);
                             let from = here - target;
                             if lined {
                                 for turn in [2.0 * std::f64::consts::FRAC_PI_3, -2.0 * std::f64::consts::FRAC_PI_3] {
@@ -1368,19 +1365,19 @@ impl Explorer {
             .hit_cells(2)
             .map(|cell| self.grid.centre(cell))
             .filter(|p| self.looked.iter().all(|q| (q - p).norm() > looked_radius))
-            .filter(|p| map.lines.iter().all(|l| (l.segment.closest_point(*p) - p).norm() > c.unexplained_distance))
+            .filter(|p| unexplained(map, *p, c.unexplained_distance))
             .collect();
         cells.sort_by(|a, b| (a - here).norm().total_cmp(&(b - here).norm()));
-        let mut tried: Vec<Point2<f64>> = Vec::new();
         for &nearest in &cells {
-            if tried.iter().any(|q| (q - nearest).norm() <= looked_radius) {
+            // Every cell is far from the places looked at before this call: this skips those
+            // tried in it.
+            if self.looked.iter().any(|q| (q - nearest).norm() <= looked_radius) {
                 continue;
             }
             let members = cells.iter().filter(|p| (*p - nearest).norm() <= c.unexplained_radius).count();
             if members < c.unexplained_min_cells {
                 continue;
             }
-            tried.push(nearest);
             self.looked.push(nearest);
             let away = here - nearest;
             let Some(direction) = away.try_normalize(1e-9) else { continue };
@@ -1647,6 +1644,12 @@ fn thin(points: &[Point2<f64>], size: f64) -> bool {
         hi = Point2::new(hi.x.max(p.x), hi.y.max(p.y));
     }
     hi.x - lo.x <= size && hi.y - lo.y <= size
+}
+
+/// No map segment lies within `distance` of `p`: the map does not explain what the scans hit
+/// there ([`Explorer::look_at_unexplained`]).
+fn unexplained(map: &MapSnapshot, p: Point2<f64>, distance: f64) -> bool {
+    map.lines.iter().all(|l| l.segment.distance_to_point(p) > distance)
 }
 
 #[cfg(test)]

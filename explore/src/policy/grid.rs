@@ -417,7 +417,7 @@ impl OccupancyGrid {
             let buffer = cached.take().map(|(_, _, d)| d).unwrap_or_default();
             *cached = Some((self.version, cap.to_bits(), self.obstacle_distance(cap, buffer)));
         }
-        let dist = cached.as_ref().map_or(&[][..], |(_, _, d)| &d[..]);
+        let dist = &cached.as_ref().expect("the clearance map was computed above").2[..];
         let passable = |c: (i32, i32), need: f64| self.index(c).is_some_and(|i| dist[i] >= need);
         // The start may lie inside the clearance band (the robot is following a wall): allow a
         // smaller clearance there.
