@@ -39,7 +39,7 @@ pub struct Corner {
 }
 
 /// The result of extracting features from one scan set.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, PartialEq, Default)]
 pub struct Extraction {
     /// The segments, in scan order.
     pub segments: Vec<LineObservation>,
@@ -53,4 +53,27 @@ pub struct Extraction {
     /// For each point, the robot-frame position of the scanner that measured it (the drop rule
     /// follows each beam from its own scanner); empty: every point as seen from the robot origin.
     pub origins: Vec<Point2<f64>>,
+}
+
+impl Clone for Extraction {
+    fn clone(&self) -> Self {
+        Extraction {
+            segments: self.segments.clone(),
+            corners: self.corners.clone(),
+            points: self.points.clone(),
+            point_segment: self.point_segment.clone(),
+            origins: self.origins.clone(),
+        }
+    }
+
+    /// Reuses every list's allocation (the per-step record copies every extraction).
+    fn clone_from(&mut self, source: &Self) {
+        // Destructured, so that a new field cannot be forgotten here.
+        let Extraction { segments, corners, points, point_segment, origins } = source;
+        self.segments.clone_from(segments);
+        self.corners.clone_from(corners);
+        self.points.clone_from(points);
+        self.point_segment.clone_from(point_segment);
+        self.origins.clone_from(origins);
+    }
 }

@@ -169,6 +169,24 @@ impl Slam {
         dispatch!(self.lines())
     }
 
+    /// [`Slam::lines`] into `out` (cleared first), reusing its allocation.
+    pub fn lines_into(&self, out: &mut Vec<MapLine>) {
+        out.clear();
+        match &self.backend {
+            Backend::Ekf(f) => out.extend((0..f.features.len()).map(|s| f.map_line(s))),
+            Backend::Particle(f) => out.extend(f.lines()),
+        }
+    }
+
+    /// [`Slam::corner_links`] into `out` (cleared first), reusing its allocation.
+    pub fn corner_links_into(&self, out: &mut Vec<(LineId, LineId)>) {
+        out.clear();
+        match &self.backend {
+            Backend::Ekf(f) => out.extend(f.corner_links.iter().copied()),
+            Backend::Particle(f) => out.extend(f.corner_links()),
+        }
+    }
+
     /// One map line, `None` if the id does not (or no longer) exist.
     #[must_use]
     pub fn line(&self, id: LineId) -> Option<MapLine> {
@@ -544,6 +562,64 @@ mod tests {
                 _ => assert_eq!(cross, 0.0, "{filter}: cross block {cross}"),
             }
             assert!(slam.particle_cloud().is_empty());
+        }
+    }
+
+    /// The allocation-reusing copies (`clone_from`, `lines_into`, `corner_links_into`) give
+    /// what the plain ones give, into a destination that held something else.
+    #[test]
+    fn reusing_copies_equal_fresh_ones() {
+        let wall = |alpha: f64, r: f64, a: [f64; 2], b: [f64; 2]| LineObservation {
+            line: Line { alpha, r },
+            covariance: Matrix2::new(1e-4, 0.0, 0.0, 1e-4),
+            endpoints: [Point2::new(a[0], a[1]), Point2::new(b[0], b[1])].into(),
+            num_points: 20,
+        };
+        for filter in [FilterKind::Full, FilterKind::Particle] {
+            let mut slam = Slam::new(SlamConfig { filter, ..SlamConfig::default() });
+            let first = Extraction {
+                segments: vec![wall(0.0, 2.0, [2.0, -1.0], [2.0, 1.0])],
+                points: vec![Point2::new(2.0, 0.0); 7],
+                point_segment: vec![Some(0); 7],
+                ..Extraction::default()
+            };
+            let second = Extraction {
+                segments: vec![
+                    wall(0.0, 2.0, [2.0, -1.2], [2.0, 0.8]),
+                    wall(std::f64::consts::FRAC_PI_2, 1.5, [-1.0, 1.5], [1.0, 1.5]),
+                    wall(std::f64::consts::PI, 3.0, [-3.0, 1.0], [-3.0, -1.0]),
+                ],
+                points: vec![Point2::new(-3.0, 0.0); 3],
+                point_segment: vec![None, Some(2), Some(1)],
+                origins: vec![Point2::new(0.1, 0.0); 3],
+                ..Extraction::default()
+            };
+            let r1 = slam.update(&first);
+            let r2 = slam.update(&second);
+            assert!(r2.observations.len() > r1.observations.len());
+            for (dirty, source) in [(&r1, &r2), (&r2, &r1)] {
+                let mut copy = dirty.clone();
+                copy.clone_from(source);
+                assert_eq!(&copy, source, "{filter}");
+            }
+            for (dirty, source) in [(&first, &second), (&second, &first)] {
+                let mut copy = dirty.clone();
+                copy.clone_from(source);
+                assert_eq!(&copy, source);
+            }
+            let mut lines = vec![slam.lines()[0].clone(); 5];
+            slam.lines_into(&mut lines);
+            let fresh = slam.lines();
+            assert_eq!(lines.len(), fresh.len(), "{filter}");
+            for (a, b) in lines.iter().zip(&fresh) {
+                assert_eq!(
+                    (a.id, a.line, a.covariance, a.segment, a.observations),
+                    (b.id, b.line, b.covariance, b.segment, b.observations)
+                );
+            }
+            let mut links = vec![(LineId(9), LineId(10)); 4];
+            slam.corner_links_into(&mut links);
+            assert_eq!(links, slam.corner_links(), "{filter}");
         }
     }
 }

@@ -79,7 +79,7 @@ pub struct PipelineConfig {
 }
 
 /// What the frame source knows about a frame besides its sensor data.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 pub struct FrameTruth {
     /// Dead-reckoning pose in the map frame.
     pub odometry: Pose2,
@@ -207,7 +207,7 @@ impl Pipeline {
     ///
     /// # Errors
     /// Writing the per-step record failed.
-    pub fn note_explorer(&mut self, mode: &str, goal: Option<Point2<f64>>) -> Result<(), OutputError> {
+    pub fn note_explorer(&mut self, mode: &'static str, goal: Option<Point2<f64>>) -> Result<(), OutputError> {
         match &mut self.steps {
             Some(steps) => steps.note_explorer(mode, goal),
             None => Ok(()),

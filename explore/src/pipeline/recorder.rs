@@ -40,6 +40,10 @@ pub struct StepRecorder {
     batch: Vec<Message>,
     /// Batches the worker has read, handed back to be freed (and their capacity reused) here.
     returned: Receiver<Vec<Message>>,
+    /// Steps of returned batches, filled again by [`StepRecorder::update`] (their lists keep
+    /// their allocations: a step copied costs no allocation once the pool is warm).
+    #[allow(clippy::vec_box, reason = "the boxes go back into messages: kept, they are not allocated again")]
+    spare: Vec<Box<RawStep>>,
     worker: Option<JoinHandle<Result<(), OutputError>>>,
     /// Updates recorded so far.
     steps: usize,
@@ -52,7 +56,7 @@ enum Message {
     /// One update: everything the record of the step is made of.
     Step(Box<RawStep>),
     /// The explorer's state after the last update.
-    Explorer(String, Option<Point2<f64>>),
+    Explorer(&'static str, Option<Point2<f64>>),
     /// The explorer's side coverage after the last update (which sides of thin walls the scans
     /// have seen): the last step's chains are built with it, as the explorer builds its own.
     Sides(Box<SideCoverage>),
@@ -61,7 +65,7 @@ enum Message {
 }
 
 /// The raw material of one step's record.
-#[derive(Debug)]
+#[derive(Debug, Default)]
 struct RawStep {
     t: f64,
     pose: Pose2,
@@ -83,6 +87,8 @@ struct RawStep {
 const BATCH: usize = 32;
 /// Batches queued for the worker before the run waits for it (256 updates).
 const QUEUE: usize = 16;
+/// Steps kept for reuse (more come back only when the worker fell behind).
+const SPARE: usize = 2 * BATCH;
 
 fn pose3(p: Pose2) -> [f64; 3] {
     [round4(p.x), round4(p.y), round4(p.phi)]
@@ -212,6 +218,7 @@ impl StepRecorder {
             sender: Some(sender),
             batch: Vec::with_capacity(BATCH),
             returned,
+            spare: Vec::new(),
             worker: Some(worker),
             steps: 0,
             snapshot_every,
@@ -230,16 +237,18 @@ impl StepRecorder {
     fn flush(&mut self) -> Result<(), OutputError> {
         // A batch the worker has read, emptied here (its messages freed on this thread), or a
         // new one.
-        let next = match self.returned.try_recv() {
-            Ok(mut old) => {
-                old.clear();
-                old
+        let mut next = None;
+        while let Ok(mut old) = self.returned.try_recv() {
+            for message in old.drain(..) {
+                if let Message::Step(raw) = message {
+                    if self.spare.len() < SPARE {
+                        self.spare.push(raw);
+                    }
+                }
             }
-            Err(_) => Vec::with_capacity(BATCH),
-        };
-        while let Ok(old) = self.returned.try_recv() {
-            drop(old);
+            next.get_or_insert(old);
         }
+        let next = next.unwrap_or_else(|| Vec::with_capacity(BATCH));
         let batch = std::mem::replace(&mut self.batch, next);
         if self.sender.as_ref().is_some_and(|s| s.send(batch).is_ok()) {
             Ok(())
@@ -261,8 +270,8 @@ impl StepRecorder {
     ///
     /// # Errors
     /// The worker stopped on an I/O error.
-    pub fn note_explorer(&mut self, mode: &str, goal: Option<Point2<f64>>) -> Result<(), OutputError> {
-        self.send(Message::Explorer(mode.to_string(), goal))
+    pub fn note_explorer(&mut self, mode: &'static str, goal: Option<Point2<f64>>) -> Result<(), OutputError> {
+        self.send(Message::Explorer(mode, goal))
     }
 
     /// Builds the last step's chains with the explorer's side coverage after the update (the
@@ -288,20 +297,19 @@ impl StepRecorder {
         known: FrameTruth,
     ) -> Result<(), OutputError> {
         let snapshot = self.steps % self.snapshot_every == 0;
-        let raw = RawStep {
-            t,
-            pose: slam.pose(),
-            cov: slam.pose_covariance(),
-            after: slam.lines(),
-            links: slam.corner_links(),
-            extraction: extraction.clone(),
-            report: report.clone(),
-            known,
-            state: snapshot.then(|| slam.state_covariance()),
-            particles: slam.particle_cloud(),
-        };
+        let mut raw = self.spare.pop().unwrap_or_default();
+        raw.t = t;
+        raw.pose = slam.pose();
+        raw.cov = slam.pose_covariance();
+        slam.lines_into(&mut raw.after);
+        slam.corner_links_into(&mut raw.links);
+        raw.extraction.clone_from(extraction);
+        raw.report.clone_from(report);
+        raw.known = known;
+        raw.state = snapshot.then(|| slam.state_covariance());
+        raw.particles = slam.particle_cloud();
         self.steps += 1;
-        self.send(Message::Step(Box::new(raw)))
+        self.send(Message::Step(raw))
     }
 
     /// Writes the last step, with a snapshot of `slam` (the filter after the last update),

@@ -43,7 +43,7 @@ pub enum RejectReason {
 }
 
 /// What happened to one observation in an update.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, PartialEq)]
 pub struct ObservationOutcome {
     /// Index into [`Extraction::segments`](crate::features::Extraction::segments).
     pub index: usize,
@@ -61,6 +61,29 @@ pub struct ObservationOutcome {
     /// smallest NIS first; empty when it had none (see `rejected`). With a recovery
     /// ([`UpdateReport::recovered`]) these are the candidates of the retry.
     pub candidates: Vec<(LineId, f64)>,
+}
+
+impl Clone for ObservationOutcome {
+    fn clone(&self) -> Self {
+        ObservationOutcome {
+            index: self.index,
+            matched: self.matched,
+            innovation: self.innovation,
+            nis: self.nis,
+            rejected: self.rejected,
+            created: self.created,
+            candidates: self.candidates.clone(),
+        }
+    }
+
+    /// Reuses `candidates`' allocation (the per-step record copies every update's report).
+    fn clone_from(&mut self, source: &Self) {
+        // Destructured, so that a new field cannot be forgotten here.
+        let ObservationOutcome { index, matched, innovation, nis, rejected, created, candidates } = source;
+        (self.index, self.matched, self.innovation, self.nis) = (*index, *matched, *innovation, *nis);
+        (self.rejected, self.created) = (*rejected, *created);
+        self.candidates.clone_from(candidates);
+    }
 }
 
 /// One change of the map in an update, in the order the update made them. Replaying a report's
@@ -90,7 +113,7 @@ pub enum MapChange {
 /// The result of one [`Slam::update`](super::Slam::update). Ids are those assigned during the update: a line named
 /// in `observations` or `new_lines` may have been merged away or removed in the same update
 /// (see `merged` and `removed`).
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, PartialEq, Default)]
 pub struct UpdateReport {
     /// One entry per extracted segment, in order.
     pub observations: Vec<ObservationOutcome>,
@@ -106,6 +129,30 @@ pub struct UpdateReport {
     pub recovered: bool,
     /// The map changes of this update, in order (see [`MapChange`] for how to replay them).
     pub changes: Vec<MapChange>,
+}
+
+impl Clone for UpdateReport {
+    fn clone(&self) -> Self {
+        UpdateReport {
+            observations: self.observations.clone(),
+            new_lines: self.new_lines.clone(),
+            merged: self.merged.clone(),
+            removed: self.removed.clone(),
+            recovered: self.recovered,
+            changes: self.changes.clone(),
+        }
+    }
+
+    /// Reuses every list's allocation, the observations' candidate lists too.
+    fn clone_from(&mut self, source: &Self) {
+        let UpdateReport { observations, new_lines, merged, removed, recovered, changes } = source;
+        self.observations.clone_from(observations);
+        self.new_lines.clone_from(new_lines);
+        self.merged.clone_from(merged);
+        self.removed.clone_from(removed);
+        self.recovered = *recovered;
+        self.changes.clone_from(changes);
+    }
 }
 
 impl UpdateReport {
