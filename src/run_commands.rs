@@ -401,6 +401,22 @@ pub fn explore(args: &ExploreArgs) -> Result<ExitCode> {
 /// `summary.json`, then one line per true edge.
 pub fn eval(args: &EvalArgs) -> Result<ExitCode> {
     let world = World::from_file(&args.world)?;
+    // A run of another world would be scored against the wrong walls without a word.
+    let summary_path = args.run_dir.join("summary.json");
+    if let Ok(text) = std::fs::read_to_string(&summary_path) {
+        let summary: serde_json::Value =
+            serde_json::from_str(&text).with_context(|| format!("{} is not valid JSON", summary_path.display()))?;
+        if let Some(run_world) = summary.get("world").and_then(serde_json::Value::as_str) {
+            if run_world != world.name {
+                bail!(
+                    "{} is a run of the world `{run_world}`, but {} is `{}`",
+                    args.run_dir.display(),
+                    args.world.display(),
+                    world.name
+                );
+            }
+        }
+    }
     let map_path = args.run_dir.join("map.json");
     let map = MapFile::read(&map_path)?;
     let Some(m2w) = map.map_to_world else {

@@ -145,6 +145,12 @@ fn explore_writes_every_output_and_eval_recomputes_the_verdict() {
         let b = summary["metrics"][key].as_f64().unwrap();
         assert!((a - b).abs() < 1e-9, "{key}: eval {a} vs run {b}");
     }
+    // The same run against another world: an error naming both, not a score.
+    let out = smartrob().arg("eval").arg(world_path("two_rooms")).arg(&run).output().unwrap();
+    assert_eq!(out.status.code(), Some(2), "{}", stderr_of(&out));
+    let err = stderr_of(&out);
+    assert!(err.contains("lab_simple") && err.contains("two_rooms.toml"), "{err}");
+    assert!(out.stdout.is_empty(), "no verdict printed");
 
     // Replaying the recorded stream reproduces the online map bit for bit.
     let replay = dir.join("replay");
@@ -169,6 +175,34 @@ fn slam_reports_a_corrupt_log_line() {
     let err = stderr_of(&out);
     assert!(err.contains("bad.clf") && err.contains('4'), "error must name the file and line 4: {err}");
     assert!(!err.contains("panicked"), "{err}");
+}
+
+/// A log without a laser scan (empty, not a laser log, or every scan line malformed and
+/// skipped) is an error naming the file, not an empty map.
+#[test]
+fn slam_refuses_a_log_without_a_laser_scan() {
+    let dir = temp_dir("noscans");
+    let cases = [
+        ("empty.clf", "", &[][..], ""),
+        ("odometry.clf", "# odometry only\nODOM 0 0 0 0 0 0 1.0 host 1.0\nSOMETHING else\n", &[][..], ""),
+        (
+            "broken.clf",
+            "FLASER 3 1.0 x 1.0 0 0 0 0 0 0 3.0 host 3.0\n",
+            &["--skip-malformed"][..],
+            "1 malformed line skipped",
+        ),
+    ];
+    for (name, text, flags, note) in cases {
+        let log = dir.join(name);
+        std::fs::write(&log, text).unwrap();
+        let out_dir = dir.join(format!("out-{name}"));
+        let out =
+            smartrob().arg("slam").arg(&log).args(flags).args(["--quiet", "--out"]).arg(&out_dir).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{name}: {}", stderr_of(&out));
+        let err = stderr_of(&out);
+        assert!(err.contains(name) && err.contains("no laser scan") && err.contains(note), "{name}: {err}");
+        assert!(!out_dir.join("map.json").exists(), "{name}: no map is written");
+    }
 }
 
 /// The table without its timing column (× real time) and the rows without `wall_time`.

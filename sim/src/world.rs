@@ -807,7 +807,8 @@ impl World {
     /// Total length of all walls, metres (obstacle sides not included).
     #[must_use]
     pub fn total_wall_length(&self) -> f64 {
-        self.walls.iter().map(Wall::length).sum()
+        // A fold from +0 (an empty `f64` sum is −0, which prints as "-0.00").
+        self.walls.iter().map(Wall::length).fold(0.0, |total, length| total + length)
     }
 
     /// A few lines saying what the world holds: name, start pose, counts, bounding box, total
@@ -922,7 +923,18 @@ fn polygon_polygon_distance(p: &[Point2<f64>], q: &[Point2<f64>]) -> f64 {
 
 #[cfg(test)]
 mod tests {
-    use super::line_column;
+    use super::{line_column, World};
+
+    /// A world without walls (a circle only) has 0.00 m of walls, not "-0.00" (an empty `f64`
+    /// sum is −0).
+    #[test]
+    fn a_world_without_walls_has_zero_wall_length() {
+        let text =
+            "name = \"pillar\"\n[robot]\nx = 1\ny = 1\nheading_deg = 0\n[[circles]]\ncenter = [3, 3]\nradius = 0.5\n";
+        let world = World::from_toml_str(text, "pillar.toml").expect("valid");
+        assert!(world.total_wall_length().is_sign_positive());
+        assert!(world.summary().contains("total wall length 0.00 m"), "{}", world.summary());
+    }
 
     #[test]
     fn columns_count_characters_not_bytes() {

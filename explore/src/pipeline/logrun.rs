@@ -322,6 +322,23 @@ pub enum LogRunError {
         /// What is wrong with which parameter.
         reason: String,
     },
+    /// The log holds no laser scan: not a laser log, or every scan line was malformed and
+    /// skipped. An empty map from it would read as a result.
+    #[error("{path}: no laser scan in the log (no FLASER, RLASER or ROBOTLASER1 line{})", skipped_note(*.skipped))]
+    NoScans {
+        /// The log.
+        path: PathBuf,
+        /// Malformed lines skipped (with `skip_malformed`).
+        skipped: usize,
+    },
+}
+
+fn skipped_note(skipped: usize) -> String {
+    match skipped {
+        0 => String::new(),
+        1 => "; 1 malformed line skipped".to_string(),
+        n => format!("; {n} malformed lines skipped"),
+    }
 }
 
 /// Runs the line-feature EKF over a whole log. `progress` gets the number of scans done.
@@ -337,8 +354,8 @@ pub enum LogRunError {
 /// frame and the recorded covariances.
 ///
 /// # Errors
-/// A log that cannot be opened, a malformed line when not skipping them, or a per-step record
-/// that cannot be written.
+/// A log that cannot be opened, a malformed line when not skipping them, a log without a laser
+/// scan, or a per-step record that cannot be written.
 pub fn run_log(path: &Path, config: &LogRunConfig, progress: &mut dyn FnMut(usize)) -> Result<LogRun, LogRunError> {
     let clock = std::time::Instant::now();
     let mut reader = open_log(path, config.log.clone())?;
@@ -409,9 +426,8 @@ pub fn run_log(path: &Path, config: &LogRunConfig, progress: &mut dyn FnMut(usiz
         }
     }
     let skipped = reader.skipped();
-    let pipeline = match pipeline {
-        Some(p) => p,
-        None => Pipeline::new(config.pipeline(None), &name, source(0, [0.0; 2]), None)?,
+    let Some(pipeline) = pipeline else {
+        return Err(LogRunError::NoScans { path: path.to_path_buf(), skipped });
     };
     let calibration = pipeline.calibration();
     let mut run = pipeline.finish(ended, source(skipped, calibration), None)?;

@@ -125,7 +125,9 @@ impl Verdict {
     #[must_use]
     pub fn nees_sentence(&self) -> String {
         match self.nees {
-            None => "pose NEES n/a (no ground truth)".to_string(),
+            // No ground truth, or a run too short for any step to have a positive-definite
+            // pose covariance (a robot that stood still from its exactly known start).
+            None => "pose NEES n/a (no step with a true pose and a positive-definite covariance)".to_string(),
             Some(n) => format!(
                 "{:.0}% of steps inside the per-step 95% NEES bounds (a consistent filter has about 95%; far fewer means an overconfident one); mean NEES {:.2} (3 for a consistent filter)",
                 100.0 * n.fraction_inside,
