@@ -509,6 +509,16 @@ mod tests {
     use crate::geometry::Line;
     use nalgebra::{Matrix2, Point2};
 
+    /// An observation of the line (α, r) from `a` to `b` (robot frame), 20 points, σ 1 cm.
+    fn wall(alpha: f64, r: f64, a: [f64; 2], b: [f64; 2]) -> LineObservation {
+        LineObservation {
+            line: Line { alpha, r },
+            covariance: Matrix2::new(1e-4, 0.0, 0.0, 1e-4),
+            endpoints: [Point2::new(a[0], a[1]), Point2::new(b[0], b[1])].into(),
+            num_points: 20,
+        }
+    }
+
     #[test]
     fn invalid_observations_are_rejected_not_fused() {
         let mut slam = Slam::new(SlamConfig::default());
@@ -528,12 +538,6 @@ mod tests {
     /// off-diagonal blocks.
     #[test]
     fn state_covariance_shows_the_cross_terms_only_of_the_full_filter() {
-        let wall = |alpha: f64, r: f64, a: [f64; 2], b: [f64; 2]| LineObservation {
-            line: Line { alpha, r },
-            covariance: Matrix2::new(1e-4, 0.0, 0.0, 1e-4),
-            endpoints: [Point2::new(a[0], a[1]), Point2::new(b[0], b[1])].into(),
-            num_points: 20,
-        };
         for filter in [FilterKind::Full, FilterKind::Simplified] {
             let mut slam = Slam::new(SlamConfig { filter, ..SlamConfig::default() });
             let odometry = OdometryIncrement {
@@ -569,12 +573,6 @@ mod tests {
     /// what the plain ones give, into a destination that held something else.
     #[test]
     fn reusing_copies_equal_fresh_ones() {
-        let wall = |alpha: f64, r: f64, a: [f64; 2], b: [f64; 2]| LineObservation {
-            line: Line { alpha, r },
-            covariance: Matrix2::new(1e-4, 0.0, 0.0, 1e-4),
-            endpoints: [Point2::new(a[0], a[1]), Point2::new(b[0], b[1])].into(),
-            num_points: 20,
-        };
         for filter in [FilterKind::Full, FilterKind::Particle] {
             let mut slam = Slam::new(SlamConfig { filter, ..SlamConfig::default() });
             let first = Extraction {
