@@ -811,6 +811,16 @@ impl World {
         self.walls.iter().map(Wall::length).fold(0.0, |total, length| total + length)
     }
 
+    /// Whether the world has closed walls and the robot starts outside all of them: a start pose
+    /// with swapped or mistyped coordinates, most often (a closed wall may also be a free-standing
+    /// island, so this is a note, not an error).
+    #[must_use]
+    pub fn start_outside_every_closed_wall(&self) -> bool {
+        let start = Point2::new(self.robot_start.x, self.robot_start.y);
+        let mut closed = self.walls.iter().filter(|w| w.closed).peekable();
+        closed.peek().is_some() && closed.all(|w| !geom::point_in_polygon(start, &w.points))
+    }
+
     /// A few lines saying what the world holds: name, start pose, counts, bounding box, total
     /// wall length. This is what `smartrob check` prints.
     #[must_use]
@@ -848,6 +858,10 @@ impl World {
             s += &format!("  surfaces: {dark} dark edges, {glass} glass edges (invisible to the laser)\n");
         }
         s += &format!("  ground-truth straight edges: {}\n", self.edges().len());
+        if self.start_outside_every_closed_wall() {
+            s += "  note: the start pose lies outside every closed wall; unless open walls or shapes \
+                  enclose it, the robot explores an unbounded space (check x and y)\n";
+        }
         s += &format!(
             "  bounding box: [{:.2}, {:.2}] to [{:.2}, {:.2}] m ({:.2} m × {:.2} m)\n",
             lo[0],
@@ -924,6 +938,23 @@ fn polygon_polygon_distance(p: &[Point2<f64>], q: &[Point2<f64>]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::{line_column, World};
+
+    /// A start pose outside the only closed wall gets a note in the summary; one inside it,
+    /// or a world without closed walls, none.
+    #[test]
+    fn a_start_outside_every_closed_wall_is_noted() {
+        let world = |x: f64, closed: bool| {
+            let text = format!(
+                "name = \"room\"\n[robot]\nx = {x}\ny = 1\nheading_deg = 0\n[[walls]]\npoints = [[0, 0], [4, 0], [4, 4], [0, 4]]\nclosed = {closed}\n"
+            );
+            World::from_toml_str(&text, "room.toml").expect("valid")
+        };
+        for (x, closed, noted) in [(10.0, true, true), (1.0, true, false), (10.0, false, false)] {
+            let w = world(x, closed);
+            assert_eq!(w.start_outside_every_closed_wall(), noted, "x {x}, closed {closed}");
+            assert_eq!(w.summary().contains("outside every closed wall"), noted, "{}", w.summary());
+        }
+    }
 
     /// A world without walls (a circle only) has 0.00 m of walls, not "-0.00" (an empty `f64`
     /// sum is −0).
