@@ -173,8 +173,8 @@ impl Slam {
     pub fn lines_into(&self, out: &mut Vec<MapLine>) {
         out.clear();
         match &self.backend {
-            Backend::Ekf(f) => out.extend((0..f.features.len()).map(|s| f.map_line(s))),
-            Backend::Particle(f) => out.extend(f.lines()),
+            Backend::Ekf(f) => out.extend(f.map_lines()),
+            Backend::Particle(f) => out.extend(f.map_lines()),
         }
     }
 
@@ -312,7 +312,12 @@ impl EkfSlam {
     /// All map lines, sorted by id.
     #[must_use]
     pub fn lines(&self) -> Vec<MapLine> {
-        (0..self.features.len()).map(|s| self.map_line(s)).collect()
+        self.map_lines().collect()
+    }
+
+    /// The map lines of [`EkfSlam::lines`], one by one.
+    fn map_lines(&self) -> impl Iterator<Item = MapLine> + '_ {
+        (0..self.features.len()).map(|s| self.map_line(s))
     }
 
     /// One map line, `None` if the id does not (or no longer) exist.

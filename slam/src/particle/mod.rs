@@ -201,7 +201,12 @@ impl ParticleSlam {
     }
 
     pub fn lines(&self) -> Vec<MapLine> {
-        self.best().map.iter().map(|(id, e)| e.to_map_line(id)).collect()
+        self.map_lines().collect()
+    }
+
+    /// The best particle's map lines, one by one.
+    pub fn map_lines(&self) -> impl Iterator<Item = MapLine> + '_ {
+        self.best().map.iter().map(|(id, e)| e.to_map_line(id))
     }
 
     pub fn line(&self, id: LineId) -> Option<MapLine> {
