@@ -12,7 +12,7 @@
 
 use crate::config::LaserConfig;
 use crate::geom::cross;
-use crate::noise::{truncated_gaussian, uniform01, SimRng};
+use crate::noise::{truncated_gaussian, truncated_gaussian_k, uniform01, SimRng};
 use crate::world::Surface;
 use crate::world::World;
 use nalgebra::{Point2, Vector2};
@@ -183,17 +183,9 @@ impl RayScene {
         // ±90°; a wider field disables that cull.
         let half_plane =
             fov_lo >= -std::f64::consts::FRAC_PI_2 - 1e-12 && fov_hi <= std::f64::consts::FRAC_PI_2 + 1e-12;
-        let inv_inc = 1.0 / cfg.angle_increment;
         let beam_dir = |i: usize| fan.dirs[i];
-        let beam_range = |lo: f64, hi: f64| -> Option<(usize, usize)> {
-            let lo = ((lo - fov_lo) * inv_inc - 1e-9).ceil().max(0.0);
-            let hi = ((hi - fov_lo) * inv_inc + 1e-9).floor().min((n - 1) as f64);
-            (lo <= hi).then_some((lo as usize, hi as usize))
-        };
-        // The beam index ranges an angular interval [lo, hi] covers, trying it as given and
-        // shifted by ±2π (an interval may cross the ±π cut).
-        let candidate_beams =
-            |lo: f64, hi: f64| [0.0, -TAU, TAU].into_iter().filter_map(move |shift| beam_range(lo + shift, hi + shift));
+        let index = BeamIndex::new(cfg);
+        let candidate_beams = |lo: f64, hi: f64| index.ranges(lo, hi);
 
         for (k, &[a, b]) in self.segments.iter().enumerate() {
             let pa = to_sensor(a);
@@ -324,14 +316,8 @@ impl RayScene {
         // Beams of a moving sensor start up to `max_offset` off the origin and point up to
         // `max_turn` past ±90°: they reach x down to −(max_offset + range_max·sin max_turn).
         let behind = -(max_offset + max * max_turn.min(std::f64::consts::FRAC_PI_2).sin());
-        let inv_inc = 1.0 / cfg.angle_increment;
-        let beam_range = |lo: f64, hi: f64| -> Option<(usize, usize)> {
-            let lo = ((lo - fov_lo) * inv_inc - 1e-9).ceil().max(0.0);
-            let hi = ((hi - fov_lo) * inv_inc + 1e-9).floor().min((n - 1) as f64);
-            (lo <= hi).then_some((lo as usize, hi as usize))
-        };
-        let candidate_beams =
-            |lo: f64, hi: f64| [0.0, -TAU, TAU].into_iter().filter_map(move |shift| beam_range(lo + shift, hi + shift));
+        let index = BeamIndex::new(cfg);
+        let candidate_beams = |lo: f64, hi: f64| index.ranges(lo, hi);
         // Angular slack for a segment or circle at distance `d` from the reference origin.
         let slack = |d: f64| {
             if moving {
@@ -608,6 +594,79 @@ impl RayScene {
     }
 }
 
+/// Which beams of a fan an angular interval covers (bearings in the sensor frame, radians).
+#[derive(Debug, Clone, Copy)]
+struct BeamIndex {
+    fov_lo: f64,
+    fov_hi: f64,
+    increment: f64,
+    inv_inc: f64,
+    /// Index of the last beam, as a float.
+    last: f64,
+}
+
+impl BeamIndex {
+    fn new(cfg: &LaserConfig) -> Self {
+        let last = cfg.beam_count.saturating_sub(1) as f64;
+        BeamIndex {
+            fov_lo: cfg.angle_min,
+            fov_hi: cfg.angle_min + cfg.angle_increment * last,
+            increment: cfg.angle_increment,
+            inv_inc: 1.0 / cfg.angle_increment,
+            last,
+        }
+    }
+
+    /// The first and last beam within [lo, hi] (with a billionth of a beam of slack), if any.
+    fn range(&self, lo: f64, hi: f64) -> Option<(usize, usize)> {
+        // Clamping to [−1, last + 1] first changes neither result: below 0 and past the last
+        // beam both mean "none".
+        let bound = self.last + 1.0;
+        let lo = ceil_small(((lo - self.fov_lo) * self.inv_inc - 1e-9).clamp(-1.0, bound)).max(0.0);
+        let hi = floor_small(((hi - self.fov_lo) * self.inv_inc + 1e-9).clamp(-1.0, bound)).min(self.last);
+        (lo <= hi).then_some((lo as usize, hi as usize))
+    }
+
+    /// The beam index ranges [lo, hi] covers, trying it as given and shifted by ±2π (an
+    /// interval may cross the ±π cut); a shift that leaves the interval a whole beam outside
+    /// the field is not tried (it covers no beam).
+    fn ranges(self, lo: f64, hi: f64) -> impl Iterator<Item = (usize, usize)> {
+        [0.0, -TAU, TAU]
+            .into_iter()
+            .filter(move |&shift| {
+                !(hi + shift < self.fov_lo - self.increment || lo + shift > self.fov_hi + self.increment)
+            })
+            .filter_map(move |shift| self.range(lo + shift, hi + shift))
+    }
+}
+
+/// `x.ceil()` for |x| ≤ 2⁵², without a library call (the baseline x86-64 target has no
+/// rounding instruction, and `ceil` becomes a software routine); NaN stays NaN.
+#[inline]
+fn ceil_small(x: f64) -> f64 {
+    let t = x as i64 as f64;
+    if x.is_nan() {
+        x
+    } else if t < x {
+        t + 1.0
+    } else {
+        t
+    }
+}
+
+/// `x.floor()` for |x| ≤ 2⁵², as [`ceil_small`].
+#[inline]
+fn floor_small(x: f64) -> f64 {
+    let t = x as i64 as f64;
+    if x.is_nan() {
+        x
+    } else if t > x {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
 /// The unit directions of a scanner's beams in its own frame, computed once per configuration.
 #[derive(Debug, Clone)]
 pub struct BeamFan {
@@ -632,6 +691,12 @@ impl BeamFan {
     #[must_use]
     pub fn dir(&self, i: usize) -> Vector2<f64> {
         self.dirs[i]
+    }
+
+    /// Every beam's unit direction in the sensor frame, in beam order.
+    #[must_use]
+    pub fn dirs(&self) -> &[Vector2<f64>] {
+        &self.dirs
     }
 
     /// The beams of a sensor at rest: every origin at the sensor, the nominal directions.
@@ -802,41 +867,45 @@ impl LaserModel {
         let k = if cfg.sigma_range > 0.0 { cfg.noise_bound / cfg.sigma_range } else { 0.0 };
         // The incidence cut-off as a cosine, once per scan rather than once per beam.
         let cos_max_incidence = cfg.incidence.map(|inc| inc.max_angle.cos());
-        let ranges = (0..n)
-            .map(|i| {
-                let (mut r, mut hit) = (hits.range[i], hits.hit[i]);
-                let mut is_mixed = false;
-                while next_mixed < mixed.len() && mixed[next_mixed].0 <= i {
-                    if mixed[next_mixed].0 == i {
-                        (r, hit) = mixed[next_mixed].1;
-                        is_mixed = true;
-                    }
-                    next_mixed += 1;
+        // First pass, without a random draw: per beam the range it reads before the error, its
+        // error's σ (its bound scales with it: k·σ), or no return. The beams are independent here, so
+        // their divisions and square roots overlap; the draws then follow in beam order.
+        let mut beams: Vec<Option<(f64, f64)>> = Vec::with_capacity(n);
+        beams.extend((0..n).map(|i| {
+            let (mut r, mut hit) = (hits.range[i], hits.hit[i]);
+            let mut is_mixed = false;
+            while next_mixed < mixed.len() && mixed[next_mixed].0 <= i {
+                if mixed[next_mixed].0 == i {
+                    (r, hit) = mixed[next_mixed].1;
+                    is_mixed = true;
                 }
-                if !r.is_finite() {
+                next_mixed += 1;
+            }
+            if !r.is_finite() {
+                return None;
+            }
+            if let Some(sf) = cfg.surfaces {
+                if ctx.scene.surface(hit) == Surface::Dark && r > sf.dark_range_max {
                     return None;
                 }
-                if let Some(sf) = cfg.surfaces {
-                    if ctx.scene.surface(hit) == Surface::Dark && r > sf.dark_range_max {
-                        return None;
-                    }
+            }
+            let mut sigma = cfg.sigma_range;
+            if let Some(cos_max) = cos_max_incidence {
+                let cos = if is_mixed { 1.0 } else { hits.cos_incidence.get(i).copied().unwrap_or(1.0) };
+                if cos < cos_max {
+                    return None;
                 }
-                let mut sigma = cfg.sigma_range;
-                if let Some(cos_max) = cos_max_incidence {
-                    let cos = if is_mixed { 1.0 } else { hits.cos_incidence.get(i).copied().unwrap_or(1.0) };
-                    if cos < cos_max {
-                        return None;
-                    }
-                    let tan2 = (1.0 - cos * cos).max(0.0) / (cos * cos);
-                    let w = cfg.footprint.diameter(r);
-                    sigma = (sigma * sigma + w * w * tan2 / 12.0).sqrt();
-                }
-                let noise = if sigma == cfg.sigma_range {
-                    truncated_gaussian(rng, cfg.sigma_range, cfg.noise_bound)
-                } else {
-                    truncated_gaussian(rng, sigma, k * sigma)
-                };
-                let reading = r + noise + bias;
+                let tan2 = (1.0 - cos * cos).max(0.0) / (cos * cos);
+                let w = cfg.footprint.diameter(r);
+                sigma = (sigma * sigma + w * w * tan2 / 12.0).sqrt();
+            }
+            Some((r, sigma))
+        }));
+        let ranges = beams
+            .into_iter()
+            .map(|beam| {
+                let (r, sigma) = beam?;
+                let reading = r + truncated_gaussian_k(rng, sigma, k) + bias;
                 if let Some(d) = cfg.dropouts {
                     if uniform01(dropout_rng) < d.rate {
                         return None;
@@ -864,5 +933,61 @@ fn ray_circle_distance(rel: Vector2<f64>, rel_norm2: f64, dir: Vector2<f64>, rad
         Some(along - root)
     } else {
         (along + root >= 0.0).then_some(0.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::noise::{rng_from_seed, uniform_symmetric};
+
+    #[test]
+    fn small_ceil_and_floor_match_the_library() {
+        let mut rng = rng_from_seed(11);
+        let mut values =
+            vec![0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 1.0 - 1e-16, -1.0 + 1e-16, 2f64.powi(52), -(2f64.powi(52))];
+        values.extend((0..20_000).map(|i| uniform_symmetric(&mut rng, if i % 2 == 0 { 200.0 } else { 1e6 })));
+        values.extend((-300..300).map(|i| f64::from(i) * 0.25));
+        for x in values {
+            assert_eq!(ceil_small(x), x.ceil(), "ceil {x}");
+            assert_eq!(floor_small(x), x.floor(), "floor {x}");
+        }
+        assert!(ceil_small(f64::NAN).is_nan() && floor_small(f64::NAN).is_nan());
+    }
+
+    #[test]
+    fn beam_index_covers_the_same_beams_as_the_plain_formula() {
+        // The plain formula: library ceil and floor, every shift tried.
+        let plain = |cfg: &LaserConfig, lo: f64, hi: f64| -> Vec<(usize, usize)> {
+            let n = cfg.beam_count;
+            [0.0, -TAU, TAU]
+                .into_iter()
+                .filter_map(|shift| {
+                    let a = ((lo + shift - cfg.angle_min) * (1.0 / cfg.angle_increment) - 1e-9).ceil().max(0.0);
+                    let b =
+                        ((hi + shift - cfg.angle_min) * (1.0 / cfg.angle_increment) + 1e-9).floor().min((n - 1) as f64);
+                    (a <= b).then_some((a as usize, b as usize))
+                })
+                .collect()
+        };
+        let mut rng = rng_from_seed(5);
+        let mut rear = LaserConfig::default();
+        rear.angle_min = -3.0;
+        rear.angle_increment = 6.0 / (rear.beam_count - 1) as f64;
+        for cfg in [LaserConfig::default(), rear] {
+            let index = BeamIndex::new(&cfg);
+            for _ in 0..20_000 {
+                let lo = uniform_symmetric(&mut rng, 8.0);
+                let hi =
+                    lo + uniform_symmetric(&mut rng, 1.0).abs() * if uniform01(&mut rng) < 0.1 { 7.0 } else { 0.3 };
+                assert_eq!(index.ranges(lo, hi).collect::<Vec<_>>(), plain(&cfg, lo, hi), "[{lo}, {hi}]");
+            }
+            // On beam bearings exactly, and NaN (a degenerate segment) as the formula has it.
+            for i in 0..cfg.beam_count {
+                let b = cfg.angle_min + cfg.angle_increment * i as f64;
+                assert_eq!(index.ranges(b, b).collect::<Vec<_>>(), plain(&cfg, b, b));
+            }
+            assert_eq!(index.ranges(f64::NAN, f64::NAN).collect::<Vec<_>>(), plain(&cfg, f64::NAN, f64::NAN));
+        }
     }
 }

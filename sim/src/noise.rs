@@ -61,6 +61,22 @@ pub(crate) fn truncated_gaussian(rng: &mut SimRng, sigma: f64, bound: f64) -> f6
     }
 }
 
+/// [`truncated_gaussian`] with the bound given in units of σ (`k` = bound/σ, as the caller
+/// computed it): the same draws and the same value for the same `k`. `k = 0` gives 0 (a zero
+/// bound: no error), where resampling would never end.
+#[inline]
+pub(crate) fn truncated_gaussian_k(rng: &mut SimRng, sigma: f64, k: f64) -> f64 {
+    if sigma <= 0.0 || k <= 0.0 {
+        return 0.0;
+    }
+    loop {
+        let z = standard_normal(rng);
+        if z.abs() <= k {
+            return z * sigma;
+        }
+    }
+}
+
 /// Standard deviation of N(0, σ²) truncated to [−bound, bound]:
 /// σ·√(1 − 2kφ(k)/(2Φ(k) − 1)) with k = bound/σ, evaluated by Simpson's rule
 /// (relative error below 1e-10). Returns σ for an infinite bound and 0 for σ = 0.

@@ -424,15 +424,15 @@ impl Simulator {
                 let steps = (n - 1).max(1) as f64;
                 let (s1, c1) = (-first.phi / steps).sin_cos();
                 let (mut s, mut c) = first.phi.sin_cos();
-                for i in 0..n {
+                beams.extend(self.fan.dirs().iter().enumerate().map(|(i, dir)| {
                     let u = 1.0 - i as f64 / steps; // 1 at the first beam, 0 at the last
-                    let dir = self.fan.dir(i);
                     let origin = Vector2::new(first.x * u, first.y * u);
-                    beams.push(BeamRay { origin, dir: Vector2::new(c * dir.x - s * dir.y, s * dir.x + c * dir.y) });
+                    let ray = BeamRay { origin, dir: Vector2::new(c * dir.x - s * dir.y, s * dir.x + c * dir.y) };
                     (s, c) = (s * c1 + c * s1, c * c1 - s * s1);
-                }
+                    ray
+                }));
             } else {
-                beams.extend((0..n).map(|i| BeamRay { origin: Vector2::zeros(), dir: self.fan.dir(i) }));
+                beams.extend(self.fan.dirs().iter().map(|&dir| BeamRay { origin: Vector2::zeros(), dir }));
             }
             let scan = self.realistic_scan(
                 k,

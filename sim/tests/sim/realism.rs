@@ -316,6 +316,28 @@ fn noise_grows_towards_grazing_incidence_and_ends_beyond_the_angle() {
 }
 
 #[test]
+fn incidence_without_radial_error_reads_exact_ranges() {
+    // σ = 0 with the incidence model on: the error's bound (k·σ) is zero at every incidence, so
+    // each returning beam reads its exact range. The bound used to be zero while the widened σ
+    // was not, and the resampling never ended at the first grazing beam.
+    let w = rectangle_room(20.0, 1.6, 2.0, 0.8, 0.0);
+    let config = only(Effect::Incidence);
+    let mut sim = Simulator::new(&w, config, 3);
+    let front_pose = w.robot_start.compose(config.laser.robot_from_front());
+    let exact = sim.exact_ranges(front_pose, RayCaster::Segments);
+    let scan = sim.scan_from(w.robot_start).scans.remove(0);
+    let mut returned = 0;
+    for (reading, exact) in scan.ranges.iter().zip(&exact) {
+        if let Some(r) = reading {
+            let e = exact.expect("a beam that returns has a surface");
+            assert!((r - e).abs() < 1e-9, "read {r} m, exact {e} m");
+            returned += 1;
+        }
+    }
+    assert!(returned > 40, "{returned} beams returned");
+}
+
+#[test]
 fn a_turning_robot_scan_is_skewed_by_the_sweep_as_predicted() {
     let (w, h) = (8.0, 6.0);
     let room = rectangle_room(w, h, 4.0, 3.0, 0.0);
