@@ -10,7 +10,7 @@
 //! can hit it, and only those beams are intersected with it. A test checks it against
 //! rapier's query pipeline (the plain path, [`crate::Simulator::exact_ranges`]).
 
-use crate::config::LaserConfig;
+use crate::config::{BeamFootprint, LaserConfig};
 use crate::geom::cross;
 use crate::noise::{truncated_gaussian, truncated_gaussian_k, uniform01, SimRng};
 use crate::world::Surface;
@@ -278,7 +278,7 @@ impl RayScene {
     /// different directions, at most `max_offset` metres and `max_turn` radians from the nominal
     /// fan of `fan`. Records what each beam hit and its incidence; skips glass segments when
     /// `skip_glass`; lists edge candidates for mixed pixels when `footprint_edges` is given (the
-    /// footprint half angle as a function of range); computes the incidence when `incidence`.
+    /// beam's footprint); computes the incidence when `incidence`.
     /// With zero offsets this gives the same ranges as [`RayScene::cast_fan`].
     #[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
     pub fn cast_realistic(
@@ -289,7 +289,7 @@ impl RayScene {
         (max_offset, max_turn): (f64, f64),
         movers: &[(Point2<f64>, f64)],
         (skip_glass, incidence): (bool, bool),
-        footprint_edges: Option<&dyn Fn(f64) -> f64>,
+        footprint_edges: Option<BeamFootprint>,
         out: &mut BeamHits,
     ) {
         let cfg = &fan.cfg;
@@ -356,7 +356,7 @@ impl RayScene {
             } else {
                 (ta + sweep, ta)
             };
-            if footprint_edges.is_some() {
+            if let Some(footprint) = footprint_edges {
                 // An endpoint is a silhouette when the segment's other end and the neighbour's
                 // lie on the same side of the sight line through it (or it is a free end).
                 let silhouette = |v: Vector2<f64>, own: Vector2<f64>, side: usize| match self.neighbours[k][side] {
@@ -367,11 +367,20 @@ impl RayScene {
                     }
                     None => true,
                 };
-                if silhouette(pa, pb, 0) {
-                    edges.push((ta, pa.norm(), Hit::Segment(k as u32)));
+                // Only an endpoint within some beam's footprint can make a mixed pixel: most lie
+                // between two beams, and need no silhouette test.
+                let in_reach = |bearing: f64, dist: f64| {
+                    dist > 0.0 && dist <= max && {
+                        let h = footprint_reach(footprint, dist, max_turn);
+                        index.covers_any(bearing - h, bearing + h)
+                    }
+                };
+                let (da, db) = (pa.norm(), pb.norm());
+                if in_reach(ta, da) && silhouette(pa, pb, 0) {
+                    edges.push((ta, da, Hit::Segment(k as u32)));
                 }
-                if silhouette(pb, pa, 1) {
-                    edges.push((ta + sweep, pb.norm(), Hit::Segment(k as u32)));
+                if in_reach(ta + sweep, db) && silhouette(pb, pa, 1) {
+                    edges.push((ta + sweep, db, Hit::Segment(k as u32)));
                 }
             }
             let m = slack(dist_closest);
@@ -431,42 +440,42 @@ impl RayScene {
             }
         }
 
-        for i in 0..n {
-            if out.range[i] > max {
-                out.range[i] = f64::INFINITY;
-                out.hit[i] = Hit::Nothing;
+        for (range, hit) in out.range.iter_mut().zip(out.hit.iter_mut()) {
+            if *range > max {
+                *range = f64::INFINITY;
+                *hit = Hit::Nothing;
             }
-            if !incidence {
-                continue;
-            }
-            let BeamRay { origin: o, dir } = beams[i];
-            let cos = match out.hit[i] {
-                Hit::Nothing => 1.0,
-                Hit::Segment(k) => {
-                    // The segment's unit direction in the sensor frame.
-                    let u = self.units[k as usize];
-                    (cross(dir, Vector2::new(c * u.x + s * u.y, -s * u.x + c * u.y))).abs()
-                }
-                Hit::Circle(_) | Hit::Mover(_) => {
-                    let (center, radius) = match out.hit[i] {
-                        Hit::Circle(k) => self.circles[k as usize],
-                        Hit::Mover(k) => movers[k as usize],
-                        _ => unreachable!("matched above"),
-                    };
-                    let p = o + dir * out.range[i];
-                    let normal = (p - to_sensor(center)) / radius;
-                    dir.dot(&normal).abs().min(1.0)
-                }
-            };
-            out.cos_incidence.push(cos);
+        }
+        if incidence {
+            let (range, hit) = (&out.range, &out.hit);
+            out.cos_incidence.extend(beams.iter().zip(range.iter().zip(hit)).map(
+                |(&BeamRay { origin: o, dir }, (&range, &hit))| match hit {
+                    Hit::Nothing => 1.0,
+                    Hit::Segment(k) => {
+                        // The segment's unit direction in the sensor frame.
+                        let u = self.units[k as usize];
+                        (cross(dir, Vector2::new(c * u.x + s * u.y, -s * u.x + c * u.y))).abs()
+                    }
+                    Hit::Circle(_) | Hit::Mover(_) => {
+                        let (center, radius) = match hit {
+                            Hit::Circle(k) => self.circles[k as usize],
+                            Hit::Mover(k) => movers[k as usize],
+                            _ => unreachable!("matched above"),
+                        };
+                        let p = o + dir * range;
+                        let normal = (p - to_sensor(center)) / radius;
+                        dir.dot(&normal).abs().min(1.0)
+                    }
+                },
+            ));
         }
 
-        if let Some(half_angle) = footprint_edges {
+        if let Some(footprint) = footprint_edges {
             for &(bearing, dist, of) in &edges {
                 if !(dist > 0.0 && dist <= max) {
                     continue;
                 }
-                let h = half_angle(dist) + max_turn;
+                let h = footprint.half_angle(dist) + max_turn;
                 for (i_lo, i_hi) in candidate_beams(bearing - h, bearing + h) {
                     for i in i_lo..=i_hi {
                         // A silhouette behind what the beam hits is hidden.
@@ -594,6 +603,13 @@ impl RayScene {
     }
 }
 
+/// An upper bound of the angle within which a beam's footprint reaches an edge `dist` metres
+/// away (half the spot's angle, at most its tangent, plus the sensor's turn during the sweep).
+#[inline]
+fn footprint_reach(footprint: BeamFootprint, dist: f64, max_turn: f64) -> f64 {
+    0.5 * footprint.diameter(dist) / dist.max(1e-3) + max_turn
+}
+
 /// Which beams of a fan an angular interval covers (bearings in the sensor frame, radians).
 #[derive(Debug, Clone, Copy)]
 struct BeamIndex {
@@ -627,16 +643,26 @@ impl BeamIndex {
         (lo <= hi).then_some((lo as usize, hi as usize))
     }
 
+    /// Whether [lo, hi] covers a beam: `ranges(lo, hi)` is not empty.
+    fn covers_any(&self, lo: f64, hi: f64) -> bool {
+        [0.0, -TAU, TAU].iter().any(|&shift| self.shifted(lo, hi, shift).is_some())
+    }
+
     /// The beam index ranges [lo, hi] covers, trying it as given and shifted by ±2π (an
     /// interval may cross the ±π cut); a shift that leaves the interval a whole beam outside
     /// the field is not tried (it covers no beam).
     fn ranges(self, lo: f64, hi: f64) -> impl Iterator<Item = (usize, usize)> {
-        [0.0, -TAU, TAU]
-            .into_iter()
-            .filter(move |&shift| {
-                !(hi + shift < self.fov_lo - self.increment || lo + shift > self.fov_hi + self.increment)
-            })
-            .filter_map(move |shift| self.range(lo + shift, hi + shift))
+        [0.0, -TAU, TAU].into_iter().filter_map(move |shift| self.shifted(lo, hi, shift))
+    }
+
+    /// [lo, hi] shifted by `shift`: its beams, if any.
+    #[inline]
+    fn shifted(&self, lo: f64, hi: f64, shift: f64) -> Option<(usize, usize)> {
+        if hi + shift < self.fov_lo - self.increment || lo + shift > self.fov_hi + self.increment {
+            None
+        } else {
+            self.range(lo + shift, hi + shift)
+        }
     }
 }
 
@@ -672,6 +698,8 @@ fn floor_small(x: f64) -> f64 {
 pub struct BeamFan {
     cfg: LaserConfig,
     dirs: Vec<Vector2<f64>>,
+    /// Per beam the share of the sweep still to come: 1 at the first beam, 0 at the last.
+    sweep_left: Vec<f64>,
 }
 
 impl BeamFan {
@@ -684,7 +712,9 @@ impl BeamFan {
                 Vector2::new(c, s)
             })
             .collect();
-        BeamFan { cfg: *cfg, dirs }
+        let steps = cfg.beam_count.saturating_sub(1).max(1) as f64;
+        let sweep_left = (0..cfg.beam_count).map(|i| 1.0 - i as f64 / steps).collect();
+        BeamFan { cfg: *cfg, dirs, sweep_left }
     }
 
     /// Unit direction of beam `i` in the sensor frame.
@@ -697,6 +727,13 @@ impl BeamFan {
     #[must_use]
     pub fn dirs(&self) -> &[Vector2<f64>] {
         &self.dirs
+    }
+
+    /// Per beam, in beam order, the share of the sweep still to come after it: 1 at the first
+    /// beam, 0 at the last.
+    #[must_use]
+    pub fn sweep_left(&self) -> &[f64] {
+        &self.sweep_left
     }
 
     /// The beams of a sensor at rest: every origin at the sensor, the nominal directions.

@@ -424,8 +424,7 @@ impl Simulator {
                 let steps = (n - 1).max(1) as f64;
                 let (s1, c1) = (-first.phi / steps).sin_cos();
                 let (mut s, mut c) = first.phi.sin_cos();
-                beams.extend(self.fan.dirs().iter().enumerate().map(|(i, dir)| {
-                    let u = 1.0 - i as f64 / steps; // 1 at the first beam, 0 at the last
+                beams.extend(self.fan.dirs().iter().zip(self.fan.sweep_left()).map(|(dir, &u)| {
                     let origin = Vector2::new(first.x * u, first.y * u);
                     let ray = BeamRay { origin, dir: Vector2::new(c * dir.x - s * dir.y, s * dir.x + c * dir.y) };
                     (s, c) = (s * c1 + c * s1, c * c1 - s * s1);
@@ -462,9 +461,7 @@ impl Simulator {
         t: f64,
     ) -> LaserScan {
         let laser = self.config.laser;
-        let footprint = laser.footprint;
-        let half_angle = move |r: f64| footprint.half_angle(r);
-        let edges: Option<&dyn Fn(f64) -> f64> = laser.mixed_pixels.map(|_| &half_angle as &dyn Fn(f64) -> f64);
+        let edges = laser.mixed_pixels.map(|_| laser.footprint);
         self.scene.cast_realistic(
             pose_world_sensor,
             &self.fan,
