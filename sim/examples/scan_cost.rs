@@ -16,7 +16,8 @@
 //!     target/release/examples/scan_cost lab_complex
 //! ```
 //!
-//! (the total it reports, divided by `ITERS`, is the instructions per frame).
+//! (the total it reports, divided by `ITERS` + 5 — the five frames of the warm-up drive count
+//! too — is the instructions per frame).
 
 use smartrob_sim::{Effect, Realism, SimConfig, Simulator, Switch, WheelCommand, World};
 use std::hint::black_box;
