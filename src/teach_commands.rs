@@ -75,12 +75,13 @@ pub struct CompareArgs {
 /// `smartrob gallery`.
 #[derive(clap::Args, Debug)]
 pub struct GalleryArgs {
-    /// Worlds to show [default: worlds/lab_complex.toml, and worlds/big_hall.toml where it exists].
-    worlds: Vec<PathBuf>,
+    /// Worlds to show, each as PATH or PATH@SEED [default: worlds/lab_complex.toml,
+    /// worlds/big_hall.toml and worlds/teaching/open_hall.toml@1, those that exist].
+    worlds: Vec<String>,
     /// Output folder (emptied first: it holds only what this command writes).
     #[arg(long, default_value = "docs/gallery")]
     out: PathBuf,
-    /// Seed of the runs.
+    /// Seed of the runs of the worlds given without @SEED.
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Simulated seconds per run, or `auto` (as for `explore`).
@@ -89,6 +90,29 @@ pub struct GalleryArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+}
+
+/// The gallery's worlds when none is named: the paper's lab, the open hall where the simplified
+/// EKF is at its most overconfident, and the teaching hall at the seed where it leaves ghost walls
+/// (the test `the_teaching_hall_shows_the_simplified_ekfs_ghost_walls_and_none_with_the_full_ekf`).
+const GALLERY_WORLDS: [&str; 3] =
+    ["worlds/lab_complex.toml", "worlds/big_hall.toml", "worlds/teaching/open_hall.toml@1"];
+
+/// A gallery world `PATH[@SEED]`: the path and its seed (`default` without one). A path that
+/// exists as given is taken whole, `@` and all.
+fn world_and_seed(spec: &str, default: u64) -> Result<(PathBuf, u64)> {
+    if Path::new(spec).exists() {
+        return Ok((PathBuf::from(spec), default));
+    }
+    match spec.rsplit_once('@') {
+        Some((path, seed)) => {
+            let seed = seed
+                .parse()
+                .with_context(|| format!("{spec}: the seed after @ must be a whole number, not `{seed}`"))?;
+            Ok((PathBuf::from(path), seed))
+        }
+        None => Ok((PathBuf::from(spec), default)),
+    }
 }
 
 fn read_run(dir: &Path) -> Result<RunSteps> {
@@ -193,10 +217,16 @@ pub fn compare(args: &CompareArgs) -> Result<ExitCode> {
 /// `smartrob gallery`: for each world, both filters' figures (PNG) and replay, and a screenshot
 /// of the replay where Chromium is installed; `docs/gallery/` holds only what this writes.
 pub fn gallery(args: &GalleryArgs) -> Result<ExitCode> {
-    let worlds = if args.worlds.is_empty() {
-        ["worlds/lab_complex.toml", "worlds/big_hall.toml"].iter().map(PathBuf::from).filter(|p| p.exists()).collect()
+    let worlds: Vec<(PathBuf, u64)> = if args.worlds.is_empty() {
+        GALLERY_WORLDS
+            .iter()
+            .map(|spec| world_and_seed(spec, args.seed))
+            .collect::<Result<Vec<_>>>()?
+            .into_iter()
+            .filter(|(p, _)| p.exists())
+            .collect()
     } else {
-        args.worlds.clone()
+        args.worlds.iter().map(|spec| world_and_seed(spec, args.seed)).collect::<Result<_>>()?
     };
     if worlds.is_empty() {
         bail!("no world to show (run from the repository root or name the worlds)");
@@ -205,8 +235,8 @@ pub fn gallery(args: &GalleryArgs) -> Result<ExitCode> {
         std::fs::remove_dir_all(&args.out).with_context(|| format!("cannot empty {}", args.out.display()))?;
     }
     let work = std::env::temp_dir().join(format!("smartrob-gallery-{}", std::process::id()));
-    for world in &worlds {
-        let dirs = run_filters(world, args.seed, args.max_time, &work, args.quiet)?;
+    for (world, seed) in &worlds {
+        let dirs = run_filters(world, *seed, args.max_time, &work, args.quiet)?;
         let runs = dirs.iter().map(|d| read_run(d)).collect::<Result<Vec<_>>>()?;
         for run in &runs {
             let dir = args.out.join(format!("{}-{}", run.header.name, run.header.filter));
@@ -256,5 +286,26 @@ fn screenshot(html: &Path, png: &Path, step: usize) {
     match status {
         Ok(s) if s.success() => say!("replay screenshot written to {}", png.display()),
         _ => eprintln!("chromium could not take the screenshot {}", png.display()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_gallery_world_may_name_its_seed() {
+        assert_eq!(world_and_seed("worlds/a.toml@7", 1).unwrap(), (PathBuf::from("worlds/a.toml"), 7));
+        assert_eq!(world_and_seed("worlds/a.toml", 3).unwrap(), (PathBuf::from("worlds/a.toml"), 3));
+        let err = world_and_seed("worlds/a.toml@seven", 1).unwrap_err();
+        assert!(format!("{err:#}").contains("the seed after @ must be a whole number, not `seven`"), "{err:#}");
+        // A file whose name holds an @ is itself.
+        let dir = std::env::temp_dir().join(format!("smartrob-at-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let odd = dir.join("hall@2.toml");
+        std::fs::write(&odd, "").unwrap();
+        let spec = odd.to_str().unwrap();
+        assert_eq!(world_and_seed(spec, 5).unwrap(), (odd.clone(), 5));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -72,6 +72,24 @@ fn big_hall_fixes_its_heading_before_it_drives_off_and_meets_the_floors() {
     assert!(failures.is_empty(), "runs below the floors:\n{}", failures.join("\n"));
 }
 
+/// The paper's figure 6 on the teaching world (`worlds/teaching/open_hall.toml`), at the seed that
+/// `smartrob compare` runs by default: the full EKF meets every floor; the simplified EKF, whose
+/// pose grows overconfident in the open hall, fails to match walls it has mapped and leaves
+/// ghost walls beside them. Should a change to the filters, the map maintenance or the explorer
+/// remove those ghosts, the world no longer shows the finding: pick another as its header says.
+#[test]
+fn the_teaching_hall_shows_the_simplified_ekfs_ghost_walls_and_none_with_the_full_ekf() {
+    let full = explore("teaching/open_hall", 1, FilterKind::Full);
+    let (line, met) = against_floors("open_hall seed 1, full EKF", &full);
+    println!("{line}");
+    assert!(met, "{line}\n{}", wall_report(&full));
+    let simplified = explore("teaching/open_hall", 1, FilterKind::Simplified);
+    let (line, _) = against_floors("open_hall seed 1, simplified EKF", &simplified);
+    println!("{line}");
+    let m = &verdict(&simplified).map;
+    assert!(m.ghost_segments >= 10 && m.precision < 0.9, "no ghost walls: {line}");
+}
+
 #[test]
 fn narrow_door_closes_both_jambs_of_its_thick_wall() {
     // Seeds 1 and 3 once ended `no_reachable_open_ends` with every wall mapped: each face of the

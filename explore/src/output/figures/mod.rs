@@ -21,6 +21,7 @@ use geometry::{band_exaggeration, line_band, line_band_half_width, Ellipse};
 /// than half the 9 px stroke of a matched wall, which would hide it.
 const BAND_MIN_PX: f64 = 8.0;
 use record::{cov_xy, matched_lines, point_matched, LineState, RunSteps};
+use smartrob_slam::geometry::Segment;
 use std::collections::BTreeMap;
 use svg::{colour, escape, Canvas, Panel};
 
@@ -638,14 +639,8 @@ fn fig6(record: &RunSteps, judge: Option<&mut GhostJudge>) -> String {
     scene.draw(&mut c, &panel, layers, "clip6-main");
     let mut band_label = String::new();
     if let Some((id, l, wrong)) = worst {
-        let mut b = Bounds::default();
-        b.add(l.segment[0]);
-        b.add(l.segment[1]);
-        let (bmin, bmax) = b.padded(0.6);
-        let cx = (bmin[0] + bmax[0]) / 2.0;
-        let cy = (bmin[1] + bmax[1]) / 2.0;
-        let half = ((bmax[0] - bmin[0]).max(bmax[1] - bmin[1])) / 2.0;
-        let (imin, imax) = ([cx - half, cy - half], [cx + half, cy + half]);
+        let truth = record.header.truth_segments.as_deref().unwrap_or(&[]);
+        let (imin, imax) = inset_window(l.segment, truth);
         // Mark the inset's region on the main map.
         let (x0, y0) = panel.px([imin[0], imax[1]]);
         let (x1, y1) = panel.px([imax[0], imin[1]]);
@@ -698,6 +693,39 @@ fn band_legend(factor: f64) -> String {
     } else {
         "3σ (α, r) band".to_string()
     }
+}
+
+/// Longest side of fig6's detail inset, metres: a longer ghost (a whole wall mapped twice, turned
+/// with a lost heading) is shown at its end farther from the true walls, where it is furthest off,
+/// rather than shrunk with the whole map into the inset.
+const INSET_MAX_SIDE: f64 = 6.0;
+
+/// The square region (min, max corners) of fig6's inset for a ghost segment, given the true walls.
+fn inset_window(ghost: [[f64; 2]; 2], truth: &[[[f64; 2]; 2]]) -> ([f64; 2], [f64; 2]) {
+    let mut b = Bounds::default();
+    b.add(ghost[0]);
+    b.add(ghost[1]);
+    let (bmin, bmax) = b.padded(0.6);
+    let half = ((bmax[0] - bmin[0]).max(bmax[1] - bmin[1])) / 2.0;
+    let (centre, half) = if 2.0 * half <= INSET_MAX_SIDE {
+        ([(bmin[0] + bmax[0]) / 2.0, (bmin[1] + bmax[1]) / 2.0], half)
+    } else {
+        let off_truth = |p: [f64; 2]| {
+            let p = nalgebra::Point2::new(p[0], p[1]);
+            truth
+                .iter()
+                .map(|e| Segment::new(e[0].into(), e[1].into()).distance_to_point(p))
+                .fold(f64::INFINITY, f64::min)
+        };
+        let (end, other) =
+            if off_truth(ghost[1]) > off_truth(ghost[0]) { (ghost[1], ghost[0]) } else { (ghost[0], ghost[1]) };
+        // Centred a third of the window inside the segment from that end, so the ghost crosses it.
+        let half = INSET_MAX_SIDE / 2.0;
+        let len = seg_len(ghost).max(1e-9);
+        let t = (half / 1.5) / len;
+        ([end[0] + (other[0] - end[0]) * t, end[1] + (other[1] - end[1]) * t], half)
+    };
+    ([centre[0] - half, centre[1] - half], [centre[0] + half, centre[1] + half])
 }
 
 fn seg_len(s: [[f64; 2]; 2]) -> f64 {
@@ -844,4 +872,24 @@ pub enum WriteError {
     /// Writing failed.
     #[error(transparent)]
     Output(#[from] crate::output::OutputError),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_short_ghost_fills_the_inset_and_a_long_one_shows_its_end_farthest_off() {
+        let truth = [[[0.0, 0.0], [20.0, 0.0]]];
+        // A 2 m ghost: the window holds all of it, with 0.6 m around.
+        let (lo, hi) = inset_window([[4.0, 0.3], [6.0, 0.3]], &truth);
+        assert!((hi[0] - lo[0] - 3.2).abs() < 1e-9 && (hi[1] - lo[1] - 3.2).abs() < 1e-9);
+        assert!((lo[0] - 3.4).abs() < 1e-9 && (hi[0] - 6.6).abs() < 1e-9, "window x {lo:?}–{hi:?}");
+        // A 20 m ghost turned away from the wall: a 6 m window near its far-off end (x = 20,
+        // 2 m from the wall), which lies inside it.
+        let (lo, hi) = inset_window([[0.0, 0.1], [20.0, 2.0]], &truth);
+        assert!((hi[0] - lo[0] - INSET_MAX_SIDE).abs() < 1e-9);
+        assert!(lo[0] < 20.0 && hi[0] > 20.0 && lo[0] > 10.0, "window x {lo:?}–{hi:?}");
+        assert!(lo[1] < 2.0 && hi[1] > 2.0);
+    }
 }
