@@ -23,6 +23,16 @@ pub const MAX_COORDINATE: f64 = 10_000.0;
 /// Shortest edge a wall or polygon may have, metres; shorter ones count as repeated points.
 pub const MIN_EDGE_LENGTH: f64 = 1e-6;
 
+/// Smallest size (box side) or radius (pillar, mover) a world file may hold, metres: below a
+/// millimetre an obstacle is neither seen (the LMS200's spot is about a centimetre) nor held by
+/// the `f32` physics, so a smaller one is almost certainly a unit mistake.
+pub const MIN_SIZE: f64 = 1e-3;
+
+/// Largest magnitude of an angle in a world file (`heading_deg`, `angle_deg`), degrees: ten
+/// turns. A larger one is almost certainly a mistake, and far beyond it the angle itself is lost
+/// to rounding (at 1e15° one unit in the last place is an eighth of a degree).
+pub const MAX_ANGLE_DEG: f64 = 3600.0;
+
 /// How a wall, box or polygon reflects the LMS200's 905 nm beam (world-file key `surface`,
 /// default `matte`). Only the laser model reads it, and only with
 /// [`crate::LaserConfig::surfaces`] switched on; collisions ignore it.
@@ -245,6 +255,10 @@ pub enum Problem {
     TooLarge,
     /// A size or radius is zero or negative.
     NotPositive,
+    /// A size or radius is positive but below [`MIN_SIZE`].
+    TooSmall,
+    /// An angle's magnitude exceeds [`MAX_ANGLE_DEG`].
+    AngleTooLarge,
     /// Too few points for the item.
     TooFewPoints {
         /// Points given.
@@ -286,6 +300,10 @@ impl fmt::Display for Problem {
             Problem::NotFinite => write!(f, "number is NaN or infinite"),
             Problem::TooLarge => write!(f, "number is absurdly large (magnitude above {MAX_COORDINATE} m)"),
             Problem::NotPositive => write!(f, "must be positive"),
+            Problem::TooSmall => write!(f, "is below {MIN_SIZE} m: too small to be seen or hit (a unit mistake?)"),
+            Problem::AngleTooLarge => {
+                write!(f, "angle is absurdly large (magnitude above {MAX_ANGLE_DEG}°, ten turns)")
+            }
             Problem::TooFewPoints { got, need } => {
                 write!(f, "needs at least {need} points, has {got}")
             }
@@ -610,6 +628,9 @@ impl World {
                 if !v.is_finite() {
                     return Err(ck.err(h.span(), "robot.heading_deg", Problem::NotFinite));
                 }
+                if v.abs() > MAX_ANGLE_DEG {
+                    return Err(ck.err(h.span(), "robot.heading_deg", Problem::AngleTooLarge));
+                }
                 v
             }
             None => 0.0,
@@ -634,11 +655,17 @@ impl World {
             if size[0] <= 0.0 || size[1] <= 0.0 {
                 return Err(ck.err(br.size.span(), format!("{item}.size"), Problem::NotPositive));
             }
+            if size[0] < MIN_SIZE || size[1] < MIN_SIZE {
+                return Err(ck.err(br.size.span(), format!("{item}.size"), Problem::TooSmall));
+            }
             let angle = match &br.angle_deg {
                 Some(a) => {
                     let v = *a.get_ref();
                     if !v.is_finite() {
                         return Err(ck.err(a.span(), format!("{item}.angle_deg"), Problem::NotFinite));
+                    }
+                    if v.abs() > MAX_ANGLE_DEG {
+                        return Err(ck.err(a.span(), format!("{item}.angle_deg"), Problem::AngleTooLarge));
                     }
                     smartrob_slam::wrap_angle(v.to_radians())
                 }
@@ -679,6 +706,9 @@ impl World {
             if radius <= 0.0 {
                 return Err(ck.err(cr.radius.span(), format!("{item}.radius"), Problem::NotPositive));
             }
+            if radius < MIN_SIZE {
+                return Err(ck.err(cr.radius.span(), format!("{item}.radius"), Problem::TooSmall));
+            }
             circles.push(Circle { center, radius });
         }
 
@@ -697,6 +727,9 @@ impl World {
                     let v = ck.number(r, &format!("{item}.radius"))?;
                     if v <= 0.0 {
                         return Err(ck.err(r.span(), format!("{item}.radius"), Problem::NotPositive));
+                    }
+                    if v < MIN_SIZE {
+                        return Err(ck.err(r.span(), format!("{item}.radius"), Problem::TooSmall));
                     }
                     v
                 }

@@ -336,6 +336,41 @@ fn non_positive_sizes_and_radii_are_rejected() {
 }
 
 #[test]
+fn sizes_below_a_millimetre_and_angles_beyond_ten_turns_are_rejected() {
+    // A radius of 1e-300 m would be invisible to every beam and zero in the f32 physics; a
+    // heading of 1e300° has no angle left after rounding.
+    invalid(
+        &format!("{ROBOT}[[circles]]\ncenter = [5, 5]\nradius = 1e-300\n"),
+        "circles[0].radius",
+        6,
+        &Problem::TooSmall,
+    );
+    invalid(
+        &format!("{ROBOT}[[boxes]]\ncenter = [5, 5]\nsize = [1, 0.0004]\n"),
+        "boxes[0].size",
+        6,
+        &Problem::TooSmall,
+    );
+    invalid(
+        "[robot]\nx = 1\ny = 1\nheading_deg = 1e300\n[[walls]]\npoints = [[0, 0], [9, 0], [9, 9], [0, 9]]\nclosed = true\n",
+        "robot.heading_deg",
+        4,
+        &Problem::AngleTooLarge,
+    );
+    invalid(
+        &format!("{ROBOT}[[boxes]]\ncenter = [5, 5]\nsize = [1, 1]\nangle_deg = -7200\n"),
+        "boxes[0].angle_deg",
+        7,
+        &Problem::AngleTooLarge,
+    );
+    // At the limits: accepted.
+    parse(&format!("{ROBOT}[[circles]]\ncenter = [5, 5]\nradius = 0.001\n")).expect("a 1 mm pillar");
+    parse(&format!("{ROBOT}[[boxes]]\ncenter = [5, 5]\nsize = [1, 1]\nangle_deg = 3600\n")).expect("ten turns");
+    let msg = error(&format!("{ROBOT}[[circles]]\ncenter = [5, 5]\nradius = 1e-9\n")).to_string();
+    assert!(msg.contains("below 0.001 m"), "{msg}");
+}
+
+#[test]
 fn start_pose_overlapping_anything_is_rejected() {
     // The footprint is 0.35 m long and 0.60 m wide around (1, 1).
     let cases = [
@@ -498,6 +533,7 @@ fn bad_movers_are_rejected_with_their_item() {
         10,
         &Problem::NotPositive,
     );
+    invalid(&m("waypoints = [[2, 3], [4, 3]]\nspeed = 1\nradius = 1e-5\n"), "movers[0].radius", 10, &Problem::TooSmall);
     invalid(&m("waypoints = [[2, 3], [4, 3]]\nspeed = 1\ndelay = -1\n"), "movers[0].delay", 10, &Problem::Negative);
     invalid(
         &m("waypoints = [[1.2, 1], [4, 3]]\nspeed = 1\n"),
