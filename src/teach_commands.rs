@@ -173,9 +173,20 @@ fn write_replay(runs: &[RunSteps], out: &Path, max_points: usize) -> Result<()> 
     Ok(())
 }
 
-/// Runs every filter on one world and seed with the per-step record, each with a progress bar
-/// unless `quiet`; returns the run folders.
-fn run_filters(world_file: &Path, seed: u64, max_time: TimeLimit, out: &Path, quiet: bool) -> Result<Vec<PathBuf>> {
+/// Where the paper's figure 6 shows (the simplified EKF's ghost walls, none with the full EKF),
+/// for the hint `compare` prints when its simplified run leaves none.
+const GHOST_WALL_DEMO: &str = "worlds/teaching/open_hall.toml";
+
+/// Runs every filter of [`FILTERS`] on `world_file` at `seed`, each into its own folder under
+/// `out` with its per-step record and a progress bar unless `quiet`; returns the folders and
+/// each run's ghost segments (where the run has ground truth).
+fn run_filters(
+    world_file: &Path,
+    seed: u64,
+    max_time: TimeLimit,
+    out: &Path,
+    quiet: bool,
+) -> Result<Vec<(PathBuf, Option<usize>)>> {
     let world = World::from_file(world_file)?;
     let mut dirs = Vec::new();
     for filter in FILTERS {
@@ -194,7 +205,7 @@ fn run_filters(world_file: &Path, seed: u64, max_time: TimeLimit, out: &Path, qu
             )
         });
         say!("{}: {filter} EKF, seed {seed}: ended {} after {:.0} s{verdict}", world.name, run.ended, run.duration);
-        dirs.push(dir);
+        dirs.push((dir, run.verdict.as_ref().map(|v| v.map.ghost_segments)));
     }
     Ok(dirs)
 }
@@ -203,8 +214,18 @@ fn run_filters(world_file: &Path, seed: u64, max_time: TimeLimit, out: &Path, qu
 pub fn compare(args: &CompareArgs) -> Result<ExitCode> {
     let stem = args.world.file_stem().map_or("world".into(), |s| s.to_string_lossy().into_owned());
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("compare-{stem}-{}", args.seed)));
-    let dirs = run_filters(&args.world, args.seed, args.max_time, &out, args.quiet)?;
+    let results = run_filters(&args.world, args.seed, args.max_time, &out, args.quiet)?;
+    let dirs: Vec<PathBuf> = results.iter().map(|(d, _)| d.clone()).collect();
     let runs = dirs.iter().map(|d| read_run(d)).collect::<Result<Vec<_>>>()?;
+    let simplified_ghosts =
+        FILTERS.iter().zip(&results).find(|(f, _)| **f == FilterKind::Simplified).and_then(|(_, r)| r.1);
+    if simplified_ghosts == Some(0) {
+        // A teacher who came for the ghost wall should not be left with a clean map and no word.
+        say!(
+            "the simplified EKF left no ghost wall in this run (compare the two NEES lines above); \
+             `smartrob compare {GHOST_WALL_DEMO}` (seed 1) shows the paper's figure 6, README \"Teaching\""
+        );
+    }
     if args.figures {
         for (run, dir) in runs.iter().zip(&dirs) {
             write_figures(run, &FigureOptions::default(), &dir.join("figures"), Raster::SvgAndPng)?;
@@ -237,7 +258,7 @@ pub fn gallery(args: &GalleryArgs) -> Result<ExitCode> {
     let work = std::env::temp_dir().join(format!("smartrob-gallery-{}", std::process::id()));
     for (world, seed) in &worlds {
         let dirs = run_filters(world, *seed, args.max_time, &work, args.quiet)?;
-        let runs = dirs.iter().map(|d| read_run(d)).collect::<Result<Vec<_>>>()?;
+        let runs = dirs.iter().map(|(d, _)| read_run(d)).collect::<Result<Vec<_>>>()?;
         for run in &runs {
             let dir = args.out.join(format!("{}-{}", run.header.name, run.header.filter));
             let (_, written) = write_figures(run, &FigureOptions::default(), &dir, Raster::SvgAndPng)?;

@@ -407,6 +407,11 @@ fn compare_writes_both_runs_and_their_replay_and_takes_quiet() {
     assert!(stdout.contains("full EKF") && stdout.contains("simplified EKF"), "{stdout}");
     assert!(stdout.contains(&format!("written to {}", dir.join("replay.html").display())), "{stdout}");
     assert!(!stderr_of(&out).contains("s simulated"), "--quiet shows no progress bar");
+    // 15 s of lab_simple leave no ghost: the teacher is pointed to a run that has one.
+    assert!(
+        stdout.contains("no ghost wall in this run") && stdout.contains("worlds/teaching/open_hall.toml"),
+        "{stdout}"
+    );
     for filter in ["full", "simplified"] {
         assert!(dir.join(format!("lab_simple-{filter}-1")).join("steps.jsonl.gz").is_file(), "{filter}");
     }
