@@ -215,11 +215,10 @@ pub fn compare(args: &CompareArgs) -> Result<ExitCode> {
     let stem = args.world.file_stem().map_or("world".into(), |s| s.to_string_lossy().into_owned());
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("compare-{stem}-{}", args.seed)));
     let results = run_filters(&args.world, args.seed, args.max_time, &out, args.quiet)?;
-    let dirs: Vec<PathBuf> = results.iter().map(|(d, _)| d.clone()).collect();
+    let dirs: Vec<&PathBuf> = results.iter().map(|(d, _)| d).collect();
     let runs = dirs.iter().map(|d| read_run(d)).collect::<Result<Vec<_>>>()?;
-    let simplified_ghosts =
-        FILTERS.iter().zip(&results).find(|(f, _)| **f == FilterKind::Simplified).and_then(|(_, r)| r.1);
-    if simplified_ghosts == Some(0) {
+    let simplified = FILTERS.iter().position(|&f| f == FilterKind::Simplified);
+    if simplified.and_then(|i| results[i].1) == Some(0) {
         // A teacher who came for the ghost wall should not be left with a clean map and no word.
         say!(
             "the simplified EKF left no ghost wall in this run (compare the two NEES lines above); \

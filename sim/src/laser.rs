@@ -603,6 +603,11 @@ impl RayScene {
     }
 }
 
+/// Beams − 1 (at least 1) of `cfg`, as a float: see [`BeamFan::sweep_intervals`].
+fn sweep_intervals(cfg: &LaserConfig) -> f64 {
+    cfg.beam_count.saturating_sub(1).max(1) as f64
+}
+
 /// An upper bound of the angle within which a beam's footprint reaches an edge `dist` metres
 /// away (half the spot's angle, at most its tangent, plus the sensor's turn during the sweep).
 #[inline]
@@ -712,7 +717,7 @@ impl BeamFan {
                 Vector2::new(c, s)
             })
             .collect();
-        let steps = cfg.beam_count.saturating_sub(1).max(1) as f64;
+        let steps = sweep_intervals(cfg);
         let sweep_left = (0..cfg.beam_count).map(|i| 1.0 - i as f64 / steps).collect();
         BeamFan { cfg: *cfg, dirs, sweep_left }
     }
@@ -727,6 +732,13 @@ impl BeamFan {
     #[must_use]
     pub fn dirs(&self) -> &[Vector2<f64>] {
         &self.dirs
+    }
+
+    /// The steps from one beam to the next over the sweep (beams − 1, at least 1): the beam
+    /// directions turn by 1/this of the sweep's rotation per beam.
+    #[must_use]
+    pub fn sweep_intervals(&self) -> f64 {
+        sweep_intervals(&self.cfg)
     }
 
     /// Per beam, in beam order, the share of the sweep still to come after it: 1 at the first

@@ -52,18 +52,11 @@ pub(crate) fn truncated_gaussian(rng: &mut SimRng, sigma: f64, bound: f64) -> f6
     if sigma <= 0.0 {
         return 0.0;
     }
-    let k = bound / sigma;
-    loop {
-        let z = standard_normal(rng);
-        if z.abs() <= k {
-            return z * sigma;
-        }
-    }
+    truncated_gaussian_k(rng, sigma, bound / sigma)
 }
 
-/// [`truncated_gaussian`] with the bound given in units of σ (`k` = bound/σ, as the caller
-/// computed it): the same draws and the same value for the same `k`. `k = 0` gives 0 (a zero
-/// bound: no error), where resampling would never end.
+/// [`truncated_gaussian`] with the bound given in units of σ (`k` = bound/σ, for callers that
+/// have it already). `k = 0` gives 0 (a zero bound: no error), where resampling would never end.
 #[inline]
 pub(crate) fn truncated_gaussian_k(rng: &mut SimRng, sigma: f64, k: f64) -> f64 {
     if sigma <= 0.0 || k <= 0.0 {

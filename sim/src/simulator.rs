@@ -407,7 +407,6 @@ impl Simulator {
         let duration = laser.sweep.map_or(0.0, |s| s.duration(laser.field_of_view()));
         let movers = self.mover_circles_at(t_last - 0.5 * duration);
         let pose_last = self.true_pose_at(t_last);
-        let n = laser.beam_count;
         let mut scans = Vec::with_capacity(2);
         for (k, robot_from_sensor) in [laser.robot_from_front(), laser.robot_from_rear()].into_iter().enumerate() {
             let pose_world_sensor = pose_last.compose(robot_from_sensor);
@@ -421,8 +420,7 @@ impl Simulator {
                 let first = pose_world_sensor.between(self.true_pose_at(t_last - duration).compose(robot_from_sensor));
                 max_offset = first.x.hypot(first.y);
                 max_turn = first.phi.abs();
-                let steps = (n - 1).max(1) as f64;
-                let (s1, c1) = (-first.phi / steps).sin_cos();
+                let (s1, c1) = (-first.phi / self.fan.sweep_intervals()).sin_cos();
                 let (mut s, mut c) = first.phi.sin_cos();
                 beams.extend(self.fan.dirs().iter().zip(self.fan.sweep_left()).map(|(dir, &u)| {
                     let origin = Vector2::new(first.x * u, first.y * u);

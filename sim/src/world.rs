@@ -499,13 +499,35 @@ impl Checker<'_> {
         WorldError::Invalid { file: self.file.to_string(), line, column, item: item.into(), problem }
     }
 
+    /// An angle in degrees: finite and within ±[`MAX_ANGLE_DEG`].
+    fn angle_deg(&self, v: &Spanned<f64>, item: &str) -> Result<f64, WorldError> {
+        self.bounded(v, item, MAX_ANGLE_DEG, Problem::AngleTooLarge)
+    }
+
+    /// Sizes or a radius given at `span`: each positive and at least [`MIN_SIZE`].
+    fn sizes(&self, values: &[f64], span: Range<usize>, item: &str) -> Result<(), WorldError> {
+        if values.iter().any(|&v| v <= 0.0) {
+            return Err(self.err(span, item, Problem::NotPositive));
+        }
+        if values.iter().any(|&v| v < MIN_SIZE) {
+            return Err(self.err(span, item, Problem::TooSmall));
+        }
+        Ok(())
+    }
+
+    /// A coordinate, size or radius: finite and within ±[`MAX_COORDINATE`].
     fn number(&self, v: &Spanned<f64>, item: &str) -> Result<f64, WorldError> {
+        self.bounded(v, item, MAX_COORDINATE, Problem::TooLarge)
+    }
+
+    /// A finite number of magnitude at most `max` (`too_large` beyond it).
+    fn bounded(&self, v: &Spanned<f64>, item: &str, max: f64, too_large: Problem) -> Result<f64, WorldError> {
         let x = *v.get_ref();
         if !x.is_finite() {
             return Err(self.err(v.span(), item, Problem::NotFinite));
         }
-        if x.abs() > MAX_COORDINATE {
-            return Err(self.err(v.span(), item, Problem::TooLarge));
+        if x.abs() > max {
+            return Err(self.err(v.span(), item, too_large));
         }
         Ok(x)
     }
@@ -623,16 +645,7 @@ impl World {
         let x = ck.number(&r.x, "robot.x")?;
         let y = ck.number(&r.y, "robot.y")?;
         let heading_deg = match &r.heading_deg {
-            Some(h) => {
-                let v = *h.get_ref();
-                if !v.is_finite() {
-                    return Err(ck.err(h.span(), "robot.heading_deg", Problem::NotFinite));
-                }
-                if v.abs() > MAX_ANGLE_DEG {
-                    return Err(ck.err(h.span(), "robot.heading_deg", Problem::AngleTooLarge));
-                }
-                v
-            }
+            Some(h) => ck.angle_deg(h, "robot.heading_deg")?,
             None => 0.0,
         };
         let robot_start = Pose2::new(x, y, heading_deg.to_radians());
@@ -652,23 +665,9 @@ impl World {
             let br = b.get_ref();
             let center = ck.point(&br.center, &format!("{item}.center"))?;
             let size = ck.pair(&br.size, &format!("{item}.size"))?;
-            if size[0] <= 0.0 || size[1] <= 0.0 {
-                return Err(ck.err(br.size.span(), format!("{item}.size"), Problem::NotPositive));
-            }
-            if size[0] < MIN_SIZE || size[1] < MIN_SIZE {
-                return Err(ck.err(br.size.span(), format!("{item}.size"), Problem::TooSmall));
-            }
+            ck.sizes(&size, br.size.span(), &format!("{item}.size"))?;
             let angle = match &br.angle_deg {
-                Some(a) => {
-                    let v = *a.get_ref();
-                    if !v.is_finite() {
-                        return Err(ck.err(a.span(), format!("{item}.angle_deg"), Problem::NotFinite));
-                    }
-                    if v.abs() > MAX_ANGLE_DEG {
-                        return Err(ck.err(a.span(), format!("{item}.angle_deg"), Problem::AngleTooLarge));
-                    }
-                    smartrob_slam::wrap_angle(v.to_radians())
-                }
+                Some(a) => smartrob_slam::wrap_angle(ck.angle_deg(a, &format!("{item}.angle_deg"))?.to_radians()),
                 None => 0.0,
             };
             boxes.push(BoxObstacle { center, size, angle, surface: br.surface });
@@ -703,12 +702,7 @@ impl World {
             let cr = c.get_ref();
             let center = ck.point(&cr.center, &format!("{item}.center"))?;
             let radius = ck.number(&cr.radius, &format!("{item}.radius"))?;
-            if radius <= 0.0 {
-                return Err(ck.err(cr.radius.span(), format!("{item}.radius"), Problem::NotPositive));
-            }
-            if radius < MIN_SIZE {
-                return Err(ck.err(cr.radius.span(), format!("{item}.radius"), Problem::TooSmall));
-            }
+            ck.sizes(&[radius], cr.radius.span(), &format!("{item}.radius"))?;
             circles.push(Circle { center, radius });
         }
 
@@ -725,12 +719,7 @@ impl World {
             let radius = match &mr.radius {
                 Some(r) => {
                     let v = ck.number(r, &format!("{item}.radius"))?;
-                    if v <= 0.0 {
-                        return Err(ck.err(r.span(), format!("{item}.radius"), Problem::NotPositive));
-                    }
-                    if v < MIN_SIZE {
-                        return Err(ck.err(r.span(), format!("{item}.radius"), Problem::TooSmall));
-                    }
+                    ck.sizes(&[v], r.span(), &format!("{item}.radius"))?;
                     v
                 }
                 None => DEFAULT_MOVER_RADIUS,
