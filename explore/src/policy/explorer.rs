@@ -258,6 +258,17 @@ pub struct ExplorerConfig {
     /// size (metres; default 0.25: table legs, not a person) is held occupied in the planning
     /// grid and the travel planned again around it.
     pub pin_max_size: f64,
+    /// A travel blocked by a known obstacle, with no replan left and its path's end farther than
+    /// `replan_min_distance`, follows the obstacle from there; blocked again within this distance
+    /// of where an earlier travel was, m (default 0.5) ...
+    pub blocked_repeat_radius: f64,
+    /// ... the way the planner took there is one the body does not pass (a ragged door of an
+    /// imported map that the least clearance fits and the front margin does not): the path's
+    /// next this many metres from the stop distance beyond the body's front on are closed in the
+    /// planning grid ([`OccupancyGrid::close`], opened again once no open end is left reachable)
+    /// and the robot goes to the next open end instead of following the same contour round
+    /// again (default 0.5).
+    pub blocked_pin_length: f64,
     /// Every chain closed while a young line is in the map: stand still at most this long before
     /// ending (or going on), s (default 3; 0 ends at once) ...
     pub settle_time: f64,
@@ -396,6 +407,8 @@ impl Default for ExplorerConfig {
             replan_clearance_step: 0.1,
             block_wait: 4.0,
             pin_max_size: 0.25,
+            blocked_repeat_radius: 0.5,
+            blocked_pin_length: 0.5,
             settle_time: 3.0,
             settle_observations: 5,
             caution_range: 1.2,
@@ -499,6 +512,9 @@ pub struct ExplorerStats {
     /// Travels planned again with a wider clearance after a known obstacle blocked them
     /// ([`ExplorerConfig::travel_replans`]).
     pub travel_replans: usize,
+    /// Ways closed in the planning grid where travels were blocked twice
+    /// ([`ExplorerConfig::blocked_repeat_radius`]).
+    pub ways_closed: usize,
     /// Open ends set aside as unreachable.
     pub blacklisted: Vec<Blacklisted>,
 }
@@ -532,6 +548,11 @@ pub struct Explorer {
     blocking: Vec<Point2<f64>>,
     /// Occupancy grid of the keyframes seen so far, at their estimated poses.
     grid: OccupancyGrid,
+    /// Where travels were blocked by a known obstacle and the robot followed it instead
+    /// ([`ExplorerConfig::blocked_repeat_radius`]).
+    blocked_travels: Vec<Point2<f64>>,
+    /// The ways closed were opened again, for good: no open end was left reachable without them.
+    ways_reopened: bool,
     /// Pose of the last scan inserted into the grid.
     last_keyframe: Option<Pose2>,
     last_pose: Option<Pose2>,
@@ -583,6 +604,8 @@ impl Explorer {
             standing: config.still_time > 0.0,
             narrow_front: false,
             grid: OccupancyGrid::empty(config.grid_resolution),
+            blocked_travels: Vec::new(),
+            ways_reopened: false,
             last_keyframe: None,
             last_pose: None,
             progress_anchor: (Point2::origin(), 0.0),
@@ -923,11 +946,30 @@ impl Explorer {
                     // clearance (a door the body does not clear off-centre, where a wider way in
                     // exists); else follow it from here.
                     let end_of_path = path.last().copied().unwrap_or(goal);
+                    // The way ahead, should it be closed below (the path is borrowed from the mode).
+                    let from = self.body.half_length + c.stop_distance;
+                    let barrier =
+                        along_path(here, &path[*next..], from, from + c.blocked_pin_length, c.grid_resolution);
                     if *replans < c.travel_replans && (end_of_path - here).norm() > c.replan_min_distance {
                         let (started, replans) = (*started, *replans + 1);
                         if self.replan_travel(time, here, map, scan, target, started, replans) {
                             return Twist::default();
                         }
+                    }
+                    if !self.ways_reopened && (end_of_path - here).norm() > c.replan_min_distance {
+                        if self.blocked_travels.iter().any(|p| (p - here).norm() < c.blocked_repeat_radius) {
+                            // Blocked here before: the contour was followed from here then.
+                            // Close this way for the planner and go elsewhere.
+                            self.grid.close(&barrier);
+                            self.stats.ways_closed += 1;
+                            let twist = self.choose_next(time, map);
+                            if matches!(self.mode, Mode::Travel { .. }) && scan.rear_clearance > c.stop_distance {
+                                // As after a replan: the new path may start the other way.
+                                self.back_away(time, -1.0);
+                            }
+                            return twist;
+                        }
+                        self.blocked_travels.push(here);
                     }
                     self.mode = join(here);
                     return self.follow(time, scan);
@@ -1149,6 +1191,13 @@ impl Explorer {
                 if self.look_at_unexplained(time, here, map) {
                     return Twist::default();
                 }
+                if !all_closed && self.grid.reopen() {
+                    // The ways closed after blocked travels may be all that keeps the robot
+                    // from the open ends left: open them again, for good, and try those ends.
+                    self.ways_reopened = true;
+                    self.blacklist.retain(|(_, why)| *why != NO_PATH);
+                    continue;
+                }
                 self.mode =
                     Mode::Done(if all_closed { EndReason::AllChainsClosed } else { EndReason::NoReachableOpenEnds });
                 return Twist::default();
@@ -1157,7 +1206,7 @@ impl Explorer {
             if self.travel_to(time, here, map, &candidates[0]) {
                 return Twist::default();
             }
-            self.set_aside(candidates[0].point, "no collision-free path on the known grid");
+            self.set_aside(candidates[0].point, NO_PATH);
         }
     }
 
@@ -1475,6 +1524,9 @@ fn gap_goal(map: &MapSnapshot, sides: &SideCoverage, end: &OpenEnd, distance: f6
 /// The set-aside reason of an open end still open after the robot went round its contour.
 const FOLLOWED_OPEN: &str = "still open after following its contour";
 
+/// The reason an open end is set aside when no path to it is found.
+const NO_PATH: &str = "no collision-free path on the known grid";
+
 /// How far along `end.outward` from the open end, within `reach`, the first other mapped segment
 /// crosses the way (lines seen at least the chains' `min_observations` times; a crossing within
 /// `own_corner` of the end is the end's own corner, not a wall across the way).
@@ -1495,6 +1547,28 @@ fn crossing_ahead(map: &MapSnapshot, end: &OpenEnd, reach: f64, own_corner: f64)
             ((0.0..=1.0).contains(&t) && (0.0..=1.0).contains(&u) && t * reach > own_corner).then_some(t * reach)
         })
         .min_by(f64::total_cmp)
+}
+
+/// Points every `step` metres along the polyline from `start` through `path`, from arc length
+/// `from` to `to`.
+fn along_path(start: Point2<f64>, path: &[Point2<f64>], from: f64, to: f64, step: f64) -> Vec<Point2<f64>> {
+    let mut points = Vec::new();
+    let (mut a, mut travelled) = (start, 0.0);
+    let mut s = from;
+    for &b in path {
+        let length = (b - a).norm();
+        while s <= to && s <= travelled + length {
+            if length > 0.0 {
+                points.push(a + (b - a) * ((s - travelled) / length));
+            }
+            s += step.max(1e-3);
+        }
+        if s > to {
+            break;
+        }
+        (a, travelled) = (b, travelled + length);
+    }
+    points
 }
 
 /// The largest line id of the map (0 when empty): a larger one later means a new line.
@@ -2149,6 +2223,93 @@ mod tests {
             points.extend((-4..=4).map(|i| Point2::new(0.175 + 0.25, f64::from(i) * 0.05)));
         }
         points
+    }
+
+    /// A travel blocked by a known obstacle, its replans spent, follows the obstacle the first
+    /// time; blocked again at the same place, the way ahead is closed to the planner and the
+    /// robot goes elsewhere instead of following the same contour round again.
+    #[test]
+    fn a_travel_blocked_twice_at_the_same_place_closes_that_way_and_goes_elsewhere() {
+        let pose = Pose2::new(-1.5, 0.0, 0.0);
+        let here = Point2::new(pose.x, pose.y);
+        // An open end 2.7 m off, beyond a known obstacle 0.5 m ahead of the body.
+        let map = closed_room_at(pose, &[(7, [1.0, 1.0, 1.5, 1.0], 50)]);
+        let config = ExplorerConfig::default();
+        let mut e = explorer(config);
+        // A known obstacle within the stop distance and its margin ahead of the body.
+        let front = e.body.half_length + config.stop_distance;
+        let points: Vec<Point2<f64>> = (-20..=20).map(|i| Point2::new(front, f64::from(i) * 0.05)).collect();
+        e.grid.insert_scan_growing(pose, &points);
+        // The room beyond it seen free from its middle (a ring 1.4 m round it).
+        let middle = Pose2::new(0.5, 0.0, 0.0);
+        let ring: Vec<Point2<f64>> = (0..72)
+            .map(|k| Point2::new(1.4 * (f64::from(k) * 0.0873).cos(), 1.4 * (f64::from(k) * 0.0873).sin()))
+            .collect();
+        e.grid.insert_scan_growing(middle, &ring);
+        let target = Point2::new(1.0, 1.0);
+        let travel_along = |path: Vec<Point2<f64>>| Mode::Travel {
+            path,
+            next: 0,
+            target,
+            started: 0.0,
+            replans: config.travel_replans,
+            look: false,
+        };
+        let travel = || travel_along(vec![Point2::new(-0.5, 0.1), Point2::new(1.2, 0.4)]);
+        e.mode = travel();
+        e.step(1.0, false, &points, &map);
+        assert_eq!(e.mode_name(), "following", "the first time it follows what blocked it");
+        assert_eq!(e.stats().ways_closed, 0);
+        e.mode = travel();
+        e.step(2.0, false, &points, &map);
+        assert_eq!(e.stats().ways_closed, 1);
+        assert_ne!(e.mode_name(), "following", "the second time it does not");
+        // The way ahead is closed: the cells along the path beyond the body's front.
+        let ahead = here + (Point2::new(-0.5, 0.1) - here).normalize() * (front + 0.2);
+        assert_eq!(e.grid.cell(e.grid.cell_of(ahead).expect("in the grid")), crate::policy::grid::Cell::Occupied);
+        // Closed ways all round the robot, every open end behind them: rather than end the run,
+        // they are opened again, for good, and the ends tried again.
+        let centre = Pose2::new(0.0, 0.0, 0.0);
+        let map = closed_room_at(centre, &[(7, [1.0, 1.0, 1.5, 1.0], 50)]);
+        let mut e3 = explorer(config);
+        let walls: Vec<Point2<f64>> = (0..144)
+            .map(|k| Point2::new(1.8 * (f64::from(k) * 0.0436).cos(), 1.8 * (f64::from(k) * 0.0436).sin()))
+            .collect();
+        e3.grid.insert_scan_growing(centre, &walls);
+        let round: Vec<Point2<f64>> = (0..400)
+            .map(|k| Point2::new(0.6 * (f64::from(k) * 0.0157).cos(), 0.6 * (f64::from(k) * 0.0157).sin()))
+            .collect();
+        e3.grid.close(&round);
+        e3.choose_next(0.0, &map);
+        assert!(e3.ended().is_none(), "{:?}", e3.ended());
+        assert_eq!(e3.mode_name(), "travelling to an open end");
+        assert!(e3.ways_reopened);
+        assert!(!e3.grid.reopen(), "nothing is closed any more");
+        // Blocked somewhere else, it follows again.
+        let elsewhere = Pose2::new(-1.5, -0.9, 0.0);
+        let map = closed_room_at(elsewhere, &[(7, [1.0, 1.0, 1.5, 1.0], 50)]);
+        let mut e2 = explorer(config);
+        e2.grid.insert_scan_growing(pose, &points);
+        e2.blocked_travels.push(here);
+        e2.grid.insert_scan_growing(elsewhere, &points);
+        e2.mode = travel_along(vec![Point2::new(1.2, -0.5)]);
+        e2.step(1.0, false, &points, &map);
+        assert_eq!(e2.mode_name(), "following");
+        assert_eq!(e2.stats().ways_closed, 0);
+    }
+
+    #[test]
+    fn points_along_a_path_start_and_stop_at_the_arc_lengths_given() {
+        let path = [Point2::new(1.0, 0.0), Point2::new(1.0, 2.0)];
+        let points = along_path(Point2::origin(), &path, 0.5, 1.5, 0.25);
+        let expected = [(0.5, 0.0), (0.75, 0.0), (1.0, 0.0), (1.0, 0.25), (1.0, 0.5)].map(|(x, y)| Point2::new(x, y));
+        assert_eq!(points.len(), expected.len(), "{points:?}");
+        for (p, q) in points.iter().zip(&expected) {
+            assert!((p - q).norm() < 1e-12, "{p} against {q}");
+        }
+        // Beyond the path's end, nothing; an empty path, nothing.
+        assert!(along_path(Point2::origin(), &path, 3.5, 4.0, 0.1).is_empty());
+        assert!(along_path(Point2::origin(), &[], 0.0, 1.0, 0.1).is_empty());
     }
 
     #[test]

@@ -63,7 +63,9 @@ pub struct OccupancyGrid {
     hits: Vec<(i32, i32)>,
     /// Cells held occupied whatever the beams say ([`OccupancyGrid::pin_occupied`]).
     pinned: std::collections::HashSet<(i32, i32)>,
-    /// Changes so far (scans inserted, cells pinned, growths): what the cached clearance map
+    /// Cells closed to planning until [`OccupancyGrid::reopen`] ([`OccupancyGrid::close`]).
+    closed: std::collections::BTreeSet<(i32, i32)>,
+    /// Changes so far (scans inserted, cells pinned or closed, growths): what the cached clearance map
     /// was computed for.
     version: u64,
     /// Scratch of the planner: the last clearance map and the A* arrays.
@@ -115,6 +117,7 @@ impl OccupancyGrid {
             seen: vec![false; width * height],
             hits: Vec::new(),
             pinned: std::collections::HashSet::new(),
+            closed: std::collections::BTreeSet::new(),
             version: 0,
             planner: RefCell::default(),
         }
@@ -132,6 +135,7 @@ impl OccupancyGrid {
             seen: Vec::new(),
             hits: Vec::new(),
             pinned: std::collections::HashSet::new(),
+            closed: std::collections::BTreeSet::new(),
             version: 0,
             planner: RefCell::default(),
         }
@@ -170,6 +174,7 @@ impl OccupancyGrid {
             let dx = ((self.origin.x - grown.origin.x) / res).round() as i32;
             let dy = ((self.origin.y - grown.origin.y) / res).round() as i32;
             grown.pinned = self.pinned.iter().map(|&(x, y)| (x + dx, y + dy)).collect();
+            grown.closed = self.closed.iter().map(|&(x, y)| (x + dx, y + dy)).collect();
         }
         grown.hits = std::mem::take(&mut self.hits);
         grown.version = self.version + 1;
@@ -231,10 +236,30 @@ impl OccupancyGrid {
         }
     }
 
+    /// Closes the cells of these map-frame points to planning, as if occupied, until
+    /// [`OccupancyGrid::reopen`]: a way the planner finds and the robot does not pass.
+    pub fn close(&mut self, points: &[Point2<f64>]) {
+        self.version += 1;
+        let cells: Vec<(i32, i32)> = points.iter().filter_map(|p| self.cell_of(*p)).collect();
+        self.closed.extend(cells);
+    }
+
+    /// Opens every closed cell again; false where none was closed.
+    pub fn reopen(&mut self) -> bool {
+        if self.closed.is_empty() {
+            return false;
+        }
+        self.version += 1;
+        self.closed.clear();
+        true
+    }
+
     /// The state of a cell (outside the grid: unknown).
     #[must_use]
     pub fn cell(&self, c: (i32, i32)) -> Cell {
-        if !self.pinned.is_empty() && self.pinned.contains(&c) {
+        if (!self.pinned.is_empty() && self.pinned.contains(&c))
+            || (!self.closed.is_empty() && self.closed.contains(&c))
+        {
             return Cell::Occupied;
         }
         match self.index(c) {
@@ -345,7 +370,7 @@ impl OccupancyGrid {
                 queue.push_back(i);
             }
         }
-        for &c in &self.pinned {
+        for &c in self.pinned.iter().chain(&self.closed) {
             if let Some(i) = self.index(c) {
                 if dist[i] > 0.0 {
                     dist[i] = 0.0;
@@ -704,6 +729,25 @@ mod tests {
             assert!(p.x > 0.35 && p.x < 5.65 && p.y > 0.35 && p.y < 3.65, "waypoint {p} too close to a wall");
         }
         assert!((path.last().unwrap() - Point2::new(4.5, 1.0)).norm() < 0.35);
+    }
+
+    /// Closed cells across the only way between the two rooms: no plan until they are opened
+    /// again; the grid's growth keeps them.
+    #[test]
+    fn closed_cells_keep_plans_out_until_reopened() {
+        let mut grid = room_scan_grid();
+        let (from, to) = (Point2::new(1.5, 1.0), Point2::new(4.5, 1.0));
+        assert!(grid.plan(from, to, Clearance::uniform(0.4), 0.3).is_some());
+        assert!(!grid.reopen(), "nothing closed yet");
+        // Across the gap above the dividing wall at x = 3.
+        let barrier: Vec<Point2<f64>> = (0..=24).map(|k| Point2::new(3.01, 2.5 + 0.05 * f64::from(k))).collect();
+        grid.close(&barrier);
+        assert!(grid.plan(from, to, Clearance::uniform(0.4), 0.3).is_none(), "the way is closed");
+        grid.insert_scan_growing(Pose2::new(1.5, 1.0, 0.0), &[Point2::new(12.0, 0.0)]);
+        assert!(grid.plan(from, to, Clearance::uniform(0.4), 0.3).is_none(), "closed after growth too");
+        assert!(grid.reopen());
+        assert!(grid.plan(from, to, Clearance::uniform(0.4), 0.3).is_some(), "open again");
+        assert!(!grid.reopen());
     }
 
     /// A row of table legs across the left room, pinned: the beams passing through their
