@@ -262,8 +262,8 @@ pub struct ExplorerConfig {
     /// `replan_min_distance`, follows the obstacle from there; blocked again within this distance
     /// of where an earlier travel was, m (default 0.5) ...
     pub blocked_repeat_radius: f64,
-    /// ... the way the planner took there is one the body does not pass (a ragged door of an
-    /// imported map that the least clearance fits and the front margin does not): the path's
+    /// ... the way the planner took there is one the robot does not get through (a ragged
+    /// doorway of an imported map, say): the path's
     /// next this many metres from the stop distance beyond the body's front on are closed in the
     /// planning grid ([`OccupancyGrid::close`], opened again once no open end is left reachable)
     /// and the robot goes to the next open end instead of following the same contour round
