@@ -946,29 +946,34 @@ impl Explorer {
                     // clearance (a door the body does not clear off-centre, where a wider way in
                     // exists); else follow it from here.
                     let end_of_path = path.last().copied().unwrap_or(goal);
-                    // The way ahead, should it be closed below (the path is borrowed from the mode).
+                    // Blocked here before (the contour was followed from here then): the way ahead,
+                    // to be closed below (taken now: the path is borrowed from the mode).
+                    let far = (end_of_path - here).norm() > c.replan_min_distance;
+                    let repeated = !self.ways_reopened
+                        && far
+                        && self.blocked_travels.iter().any(|p| (p - here).norm() < c.blocked_repeat_radius);
                     let from = self.body.half_length + c.stop_distance;
-                    let barrier =
-                        along_path(here, &path[*next..], from, from + c.blocked_pin_length, c.grid_resolution);
-                    if *replans < c.travel_replans && (end_of_path - here).norm() > c.replan_min_distance {
+                    let barrier = repeated.then(|| {
+                        along_path(here, &path[*next..], from, from + c.blocked_pin_length, c.grid_resolution)
+                    });
+                    if *replans < c.travel_replans && far {
                         let (started, replans) = (*started, *replans + 1);
                         if self.replan_travel(time, here, map, scan, target, started, replans) {
                             return Twist::default();
                         }
                     }
-                    if !self.ways_reopened && (end_of_path - here).norm() > c.replan_min_distance {
-                        if self.blocked_travels.iter().any(|p| (p - here).norm() < c.blocked_repeat_radius) {
-                            // Blocked here before: the contour was followed from here then.
-                            // Close this way for the planner and go elsewhere.
-                            self.grid.close(&barrier);
-                            self.stats.ways_closed += 1;
-                            let twist = self.choose_next(time, map);
-                            if matches!(self.mode, Mode::Travel { .. }) && scan.rear_clearance > c.stop_distance {
-                                // As after a replan: the new path may start the other way.
-                                self.back_away(time, -1.0);
-                            }
-                            return twist;
+                    if let Some(barrier) = barrier {
+                        // Close this way for the planner and go elsewhere.
+                        self.grid.close(&barrier);
+                        self.stats.ways_closed += 1;
+                        let twist = self.choose_next(time, map);
+                        if matches!(self.mode, Mode::Travel { .. }) && scan.rear_clearance > c.stop_distance {
+                            // As after a replan: the new path may start the other way.
+                            self.back_away(time, -1.0);
                         }
+                        return twist;
+                    }
+                    if far && !self.ways_reopened {
                         self.blocked_travels.push(here);
                     }
                     self.mode = join(here);
@@ -1739,6 +1744,14 @@ mod tests {
         (-20..=20).map(|i| Point2::new(0.5 + 0.175, f64::from(i) * 0.05)).collect()
     }
 
+    /// `n` points evenly round a circle of `radius` about the origin.
+    fn circle(radius: f64, n: u32) -> Vec<Point2<f64>> {
+        let step = std::f64::consts::TAU / f64::from(n);
+        (0..n)
+            .map(|k| Point2::new(radius * (f64::from(k) * step).cos(), radius * (f64::from(k) * step).sin()))
+            .collect()
+    }
+
     fn empty_map() -> MapSnapshot {
         MapSnapshot::from_slam(&Slam::new(SlamConfig::default()))
     }
@@ -2242,9 +2255,7 @@ mod tests {
         e.grid.insert_scan_growing(pose, &points);
         // The room beyond it seen free from its middle (a ring 1.4 m round it).
         let middle = Pose2::new(0.5, 0.0, 0.0);
-        let ring: Vec<Point2<f64>> = (0..72)
-            .map(|k| Point2::new(1.4 * (f64::from(k) * 0.0873).cos(), 1.4 * (f64::from(k) * 0.0873).sin()))
-            .collect();
+        let ring = circle(1.4, 72);
         e.grid.insert_scan_growing(middle, &ring);
         let target = Point2::new(1.0, 1.0);
         let travel_along = |path: Vec<Point2<f64>>| Mode::Travel {
@@ -2267,35 +2278,36 @@ mod tests {
         // The way ahead is closed: the cells along the path beyond the body's front.
         let ahead = here + (Point2::new(-0.5, 0.1) - here).normalize() * (front + 0.2);
         assert_eq!(e.grid.cell(e.grid.cell_of(ahead).expect("in the grid")), crate::policy::grid::Cell::Occupied);
-        // Closed ways all round the robot, every open end behind them: rather than end the run,
-        // they are opened again, for good, and the ends tried again.
-        let centre = Pose2::new(0.0, 0.0, 0.0);
-        let map = closed_room_at(centre, &[(7, [1.0, 1.0, 1.5, 1.0], 50)]);
-        let mut e3 = explorer(config);
-        let walls: Vec<Point2<f64>> = (0..144)
-            .map(|k| Point2::new(1.8 * (f64::from(k) * 0.0436).cos(), 1.8 * (f64::from(k) * 0.0436).sin()))
-            .collect();
-        e3.grid.insert_scan_growing(centre, &walls);
-        let round: Vec<Point2<f64>> = (0..400)
-            .map(|k| Point2::new(0.6 * (f64::from(k) * 0.0157).cos(), 0.6 * (f64::from(k) * 0.0157).sin()))
-            .collect();
-        e3.grid.close(&round);
-        e3.choose_next(0.0, &map);
-        assert!(e3.ended().is_none(), "{:?}", e3.ended());
-        assert_eq!(e3.mode_name(), "travelling to an open end");
-        assert!(e3.ways_reopened);
-        assert!(!e3.grid.reopen(), "nothing is closed any more");
         // Blocked somewhere else, it follows again.
         let elsewhere = Pose2::new(-1.5, -0.9, 0.0);
         let map = closed_room_at(elsewhere, &[(7, [1.0, 1.0, 1.5, 1.0], 50)]);
-        let mut e2 = explorer(config);
-        e2.grid.insert_scan_growing(pose, &points);
-        e2.blocked_travels.push(here);
-        e2.grid.insert_scan_growing(elsewhere, &points);
-        e2.mode = travel_along(vec![Point2::new(1.2, -0.5)]);
-        e2.step(1.0, false, &points, &map);
-        assert_eq!(e2.mode_name(), "following");
-        assert_eq!(e2.stats().ways_closed, 0);
+        let mut other = explorer(config);
+        other.grid.insert_scan_growing(pose, &points);
+        other.blocked_travels.push(here);
+        other.grid.insert_scan_growing(elsewhere, &points);
+        other.mode = travel_along(vec![Point2::new(1.2, -0.5)]);
+        other.step(1.0, false, &points, &map);
+        assert_eq!(other.mode_name(), "following");
+        assert_eq!(other.stats().ways_closed, 0);
+    }
+
+    /// Closed ways all round the robot, every open end behind them: rather than end the run,
+    /// they are opened again, for good, and the ends tried again.
+    #[test]
+    fn closed_ways_are_opened_again_before_the_run_would_end() {
+        let config = ExplorerConfig::default();
+        let centre = Pose2::new(0.0, 0.0, 0.0);
+        let map = closed_room_at(centre, &[(7, [1.0, 1.0, 1.5, 1.0], 50)]);
+        let mut e = explorer(config);
+        let walls = circle(1.8, 144);
+        e.grid.insert_scan_growing(centre, &walls);
+        let round = circle(0.6, 400);
+        e.grid.close(&round);
+        e.choose_next(0.0, &map);
+        assert!(e.ended().is_none(), "{:?}", e.ended());
+        assert_eq!(e.mode_name(), "travelling to an open end");
+        assert!(e.ways_reopened);
+        assert!(!e.grid.reopen(), "nothing is closed any more");
     }
 
     #[test]
