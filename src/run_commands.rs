@@ -11,7 +11,7 @@ use smartrob_explore::output::{parse_covariances, write_atomic, MapFile};
 use smartrob_explore::pipeline::batch::{jsonl, markdown_table, merge_rows, read_jsonl, run_batch, BatchRow, Shard};
 use smartrob_explore::pipeline::logrun::{run_log, LogRunConfig, LOG_SCAN_MATCHING};
 use smartrob_explore::pipeline::record::{ground_truth, verdict};
-use smartrob_explore::{run_exploration, EndReason, RunConfig, RunResult, TimeLimit};
+use smartrob_explore::{run_exploration, EndReason, ExplorerConfig, RunConfig, RunResult, TimeLimit};
 use smartrob_sim::generate::{generate_world, GenerateConfig, WorldKind};
 use smartrob_sim::{Effect, Realism, SimConfig, Switch, World};
 use smartrob_slam::extraction::ExtractionConfig;
@@ -140,6 +140,25 @@ fn parse_effect(text: &str) -> Result<(Effect, Switch), String> {
     Ok((effect, switch))
 }
 
+/// The explorer's settings (for worlds unlike the bundled ones).
+#[derive(clap::Args, Debug, Clone)]
+pub struct ExplorerArgs {
+    /// Explorer settings from a TOML file: each key an `ExplorerConfig` field (`speed = 0.5`),
+    /// every key left out at its default.
+    #[arg(long, value_name = "FILE.toml")]
+    explorer_config: Option<PathBuf>,
+}
+
+impl ExplorerArgs {
+    /// The settings the flag names, or the defaults.
+    fn load(&self) -> Result<ExplorerConfig> {
+        let Some(path) = &self.explorer_config else { return Ok(ExplorerConfig::default()) };
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("--explorer-config: cannot read {}", path.display()))?;
+        ExplorerConfig::from_toml(&text).with_context(|| format!("--explorer-config {}", path.display()))
+    }
+}
+
 /// `smartrob explore`.
 #[derive(clap::Args, Debug)]
 pub struct ExploreArgs {
@@ -166,6 +185,8 @@ pub struct ExploreArgs {
     steps: bool,
     #[command(flatten)]
     odometry: OdometryArgs,
+    #[command(flatten)]
+    explorer: ExplorerArgs,
     #[command(flatten)]
     particles: ParticleArgs,
     /// No progress bar.
@@ -208,6 +229,8 @@ pub struct BatchArgs {
     out: Option<PathBuf>,
     #[command(flatten)]
     odometry: OdometryArgs,
+    #[command(flatten)]
+    explorer: ExplorerArgs,
     #[command(flatten)]
     particles: ParticleArgs,
     /// No per-run lines on stderr.
@@ -349,6 +372,7 @@ fn parse_seeds(text: &str) -> Result<Vec<u64>> {
 pub fn explore(args: &ExploreArgs) -> Result<ExitCode> {
     let world = World::from_file(&args.world)?;
     args.odometry.check()?;
+    let explorer = args.explorer.load()?;
     let filter = FilterKind::from(args.filter);
     let out = args
         .out
@@ -358,6 +382,7 @@ pub fn explore(args: &ExploreArgs) -> Result<ExitCode> {
     let mut config = RunConfig::new(args.seed, filter);
     args.particles.apply(&mut config.slam, Some(args.seed));
     config.max_time = args.max_time;
+    config.explorer = explorer;
     config.record.clone_from(&args.record);
     config.steps = args.steps.then(|| out.join(STEPS_FILE));
     args.odometry.apply(&mut config);
@@ -513,10 +538,12 @@ pub fn batch(args: &BatchArgs) -> Result<ExitCode> {
         BatchFilterArg::All => FilterKind::ALL.to_vec(),
     };
     args.particles.check()?;
+    let explorer = args.explorer.load()?;
     let configure = |seed: u64, filter: FilterKind| {
         let mut c = RunConfig::new(seed, filter);
         args.particles.apply(&mut c.slam, Some(seed));
         c.max_time = args.max_time;
+        c.explorer = explorer;
         args.odometry.apply(&mut c);
         c
     };

@@ -514,3 +514,56 @@ fn slam_takes_scan_matching_and_says_how_many_updates_it_predicted() {
     assert_eq!(out.status.code(), Some(2), "needs --scan-matching: {}", stderr_of(&out));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn explore_and_batch_take_explorer_settings_from_a_file_and_name_a_bad_key() {
+    let dir = temp_dir("explorer-config");
+    let settings = |name: &str, text: &str| {
+        let path = dir.join(name);
+        std::fs::write(&path, text).unwrap();
+        path
+    };
+    let map = |file: Option<&Path>, name: &str| {
+        let mut cmd = smartrob();
+        cmd.arg("explore").arg(world_path("lab_simple")).args(["--max-time", "15", "--quiet"]);
+        if let Some(file) = file {
+            cmd.arg("--explorer-config").arg(file);
+        }
+        // 1: the 15 s run ends before its chains close.
+        map_json(cmd, &dir.join(name), None, &[0, 1])
+    };
+    let default = map(None, "default");
+    assert_eq!(default, map(Some(&settings("empty.toml", "")), "empty"), "an empty file keeps every default");
+    assert_ne!(default, map(Some(&settings("fast.toml", "speed = 0.55\n")), "fast"), "a faster robot maps otherwise");
+    for command in ["explore", "batch"] {
+        let bad = settings("bad.toml", "speed = 0.5\nsped = 0.5\n");
+        let out = dir.join(format!("bad-{command}"));
+        let run = smartrob()
+            .arg(command)
+            .arg(world_path("lab_simple"))
+            .arg("--explorer-config")
+            .arg(&bad)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert_eq!(run.status.code(), Some(2), "{command}: {}", stderr_of(&run));
+        let message = stderr_of(&run);
+        assert!(message.contains("bad.toml") && message.contains("unknown field `sped`"), "{command}: {message}");
+        assert!(!out.exists(), "{command}: nothing written for a bad settings file");
+    }
+    let negative = smartrob()
+        .arg("explore")
+        .arg(world_path("lab_simple"))
+        .arg("--explorer-config")
+        .arg(settings("negative.toml", "follow_distance = -0.7\n"))
+        .output()
+        .unwrap();
+    assert_eq!(negative.status.code(), Some(2), "{}", stderr_of(&negative));
+    assert!(
+        stderr_of(&negative).contains("`follow_distance` = -0.7: must not be negative"),
+        "{}",
+        stderr_of(&negative)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -21,5 +21,5 @@ pub mod policy;
 
 pub use pipeline::record::{Ended, RunRecord, Source, Verdict};
 pub use pipeline::run::{run_exploration, RunConfig, RunResult, SensorCompensation, TimeLimit};
-pub use policy::explorer::{EndReason, Explorer, ExplorerConfig, Side, Twist};
+pub use policy::explorer::{EndReason, Explorer, ExplorerConfig, ExplorerConfigError, Side, Twist};
 pub use policy::snapshot::MapSnapshot;

@@ -29,14 +29,14 @@
 use crate::policy::grid::OccupancyGrid;
 use crate::policy::snapshot::MapSnapshot;
 use nalgebra::{Point2, Vector2};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use smartrob_sim::RobotConfig;
 use smartrob_slam::chain::{Chain, OpenEnd, SideCoverage};
 use smartrob_slam::{wrap_angle, Pose2};
 use std::f64::consts::FRAC_PI_2;
 
-/// Which side the followed wall is kept on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+/// Which side the followed wall is kept on (`"Left"` or `"Right"` in an explorer settings file).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Side {
     /// Wall on the robot's left (the robot goes clockwise around obstacles, counter-clockwise
     /// around a room).
@@ -88,7 +88,10 @@ impl std::fmt::Display for EndReason {
 
 /// Explorer parameters. Distances in metres, times in seconds, angles in radians, speeds in m/s
 /// and rad/s. The robot's body size comes from the robot configuration ([`Explorer::new`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// [`ExplorerConfig::from_toml`] reads one from a settings file (`--explorer-config`): each key a
+/// field's name, every key left out at its default.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct ExplorerConfig {
     /// Side the wall is kept on.
     pub side: Side,
@@ -345,6 +348,71 @@ pub struct ExplorerConfig {
     pub unexplained_distance: f64,
     /// m (default 1.0).
     pub look_distance: f64,
+}
+
+/// A bad explorer settings file ([`ExplorerConfig::from_toml`]).
+#[derive(Debug, thiserror::Error)]
+pub enum ExplorerConfigError {
+    /// Not TOML, an unknown key, or a value of the wrong type (the message names the key).
+    #[error("{0}")]
+    Parse(String),
+    /// A number out of its range.
+    #[error("`{key}` = {value}: {reason}")]
+    Value {
+        /// The field's name.
+        key: String,
+        /// The value given.
+        value: f64,
+        /// What it must be.
+        reason: &'static str,
+    },
+}
+
+impl ExplorerConfig {
+    /// The settings of a TOML text: each key the name of a field (`speed = 0.5`), `side` as
+    /// `"Left"` or `"Right"`; keys left out keep their defaults. Every number must be finite and
+    /// non-negative, and `speed` positive.
+    ///
+    /// # Errors
+    /// Not TOML, an unknown key, a value of the wrong type, or a number out of its range.
+    pub fn from_toml(text: &str) -> Result<ExplorerConfig, ExplorerConfigError> {
+        let config: ExplorerConfig = toml::from_str(text).map_err(|e| ExplorerConfigError::Parse(e.to_string()))?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Checks every number: finite and non-negative, `speed` positive.
+    ///
+    /// # Errors
+    /// The first field out of its range.
+    pub fn validate(&self) -> Result<(), ExplorerConfigError> {
+        let value = serde_json::to_value(self).map_err(|e| ExplorerConfigError::Parse(e.to_string()))?;
+        let fields = value.as_object().into_iter().flatten();
+        for (key, v) in fields {
+            let Some(x) = v.as_f64() else {
+                if v.is_null() {
+                    // serde_json writes a non-finite f64 as null.
+                    return Err(ExplorerConfigError::Value {
+                        key: key.clone(),
+                        value: f64::NAN,
+                        reason: "must be finite",
+                    });
+                }
+                continue;
+            };
+            if x < 0.0 {
+                return Err(ExplorerConfigError::Value { key: key.clone(), value: x, reason: "must not be negative" });
+            }
+        }
+        if self.speed <= 0.0 {
+            return Err(ExplorerConfigError::Value {
+                key: "speed".into(),
+                value: self.speed,
+                reason: "must be positive",
+            });
+        }
+        Ok(())
+    }
 }
 
 impl Default for ExplorerConfig {
@@ -2480,5 +2548,37 @@ mod tests {
                 .collect();
         assert_eq!(names, ["\"all_chains_closed\"", "\"no_reachable_open_ends\"", "\"timeout\"", "\"stuck\""]);
         assert_eq!(EndReason::NoReachableOpenEnds.to_string(), "no_reachable_open_ends");
+    }
+
+    #[test]
+    fn a_settings_file_sets_the_keys_it_names_and_keeps_the_defaults_of_the_others() {
+        let default = ExplorerConfig::default();
+        assert!(default.validate().is_ok(), "the defaults pass their own checks");
+        let c = ExplorerConfig::from_toml("speed = 0.5\nside = \"Right\"\nmax_follow_length = 40\n").unwrap();
+        assert_eq!(c.speed, 0.5);
+        assert_eq!(c.side, Side::Right);
+        assert_eq!(c.max_follow_length, 40.0, "an integer is read as a number of metres");
+        assert_eq!(
+            ExplorerConfig {
+                speed: default.speed,
+                side: default.side,
+                max_follow_length: default.max_follow_length,
+                ..c
+            },
+            default
+        );
+        assert_eq!(ExplorerConfig::from_toml("").unwrap(), default);
+    }
+
+    #[test]
+    fn a_bad_settings_file_names_the_key_and_what_is_wrong() {
+        let message = |text: &str| ExplorerConfig::from_toml(text).unwrap_err().to_string();
+        assert!(message("sped = 0.5").contains("sped"), "unknown key: {}", message("sped = 0.5"));
+        assert!(message("speed = \"fast\"").contains("speed"), "{}", message("speed = \"fast\""));
+        assert!(message("speed = 0.0").contains("`speed` = 0: must be positive"), "{}", message("speed = 0.0"));
+        assert!(message("stop_distance = -0.1").contains("`stop_distance` = -0.1: must not be negative"));
+        assert!(message("speed = nan").contains("`speed` = NaN: must be finite"), "{}", message("speed = nan"));
+        assert!(message("side = \"Up\"").contains("Up"), "{}", message("side = \"Up\""));
+        assert!(message("speed = 0.4 0.5").contains("line 1"), "{}", message("speed = 0.4 0.5"));
     }
 }
