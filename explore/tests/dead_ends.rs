@@ -83,10 +83,12 @@ fn a_hall_corner_beyond_the_scanners_range_is_reached_mixed_52() {
 /// and goes to another; the floor is explored and every chain closes. Found on mixed 201–400.
 /// Run as found, with the extractor's split at 5 cm (simulated runs split at 2.5 cm since; then
 /// the robot takes other paths and never gets wedged), without the nearest point's band
-/// (`ExplorerConfig::nearest_band`) and the start's still time (`ExplorerConfig::still_time`).
+/// (`ExplorerConfig::nearest_band`), the start's still time (`ExplorerConfig::still_time`) and
+/// the range offsets' first-frame estimate (`RunConfig::range_bootstrap`).
 #[test]
 fn a_robot_wedged_on_the_spot_gets_out_and_closes_every_chain_mixed_250() {
-    let mut config = RunConfig { incidence_model: Some(false), ..RunConfig::new(1, FilterKind::Full) };
+    let mut config =
+        RunConfig { incidence_model: Some(false), range_bootstrap: false, ..RunConfig::new(1, FilterKind::Full) };
     config.extraction.split_distance = 0.05;
     config.explorer.nearest_band = 0.0;
     config.explorer.still_time = 0.0;
@@ -105,13 +107,14 @@ fn a_robot_wedged_on_the_spot_gets_out_and_closes_every_chain_mixed_250() {
 /// no travel is stopped there), without the corner's overshoot limit
 /// (`ChainConfig::max_corner_overshoot`, `corner_overshoot_offset`), without the vertex-bridge rule
 /// (`MergeConfig::vertex_bridge_max_turn`), without the nearest point's band
-/// (`ExplorerConfig::nearest_band`) and the start's still time (`ExplorerConfig::still_time`),
-/// and with the extractor's split at 5 cm (now 2.5 cm in simulated runs).
+/// (`ExplorerConfig::nearest_band`), the start's still time (`ExplorerConfig::still_time`) and
+/// the range offsets' first-frame estimate (`RunConfig::range_bootstrap`), and with the
+/// extractor's split at 5 cm (now 2.5 cm in simulated runs).
 #[test]
 fn a_travel_stopped_at_a_door_the_body_does_not_clear_takes_a_wider_way_in_mixed_258() {
     // Without the trim but with the overshoot limit a face that runs 0.35 m on into a door is
     // no longer joined to the jamb's end face; only the trim would bring it back.
-    let mut config = RunConfig::new(1, FilterKind::Full);
+    let mut config = RunConfig { range_bootstrap: false, ..RunConfig::new(1, FilterKind::Full) };
     config.slam.drop.end_trim = 0.0;
     config.slam.chain.max_corner_overshoot = f64::INFINITY;
     config.slam.chain.corner_overshoot_offset = 0.0;

@@ -297,6 +297,7 @@ impl LogRunConfig {
                 odometry: Some(OdometryPreprocessor::new(self.odometry_latency, self.odometry_calibration_gain)),
                 extra_odometry_noise: None,
                 range_calibration: None,
+                range_bootstrap: false,
                 keep_scan_points: true,
                 scan_matching: self.scan_matching,
             }

@@ -68,6 +68,10 @@ pub struct PipelineConfig {
     /// Online calibration of the scanners' range offsets, with this gain per update, if any
     /// ([`RangeOffsetCalibration`]).
     pub range_calibration: Option<f64>,
+    /// With a range calibration: whether its offsets are first estimated from the first frame
+    /// alone, before the first update ([`RangeOffsetCalibration::bootstrap`]; true wherever a
+    /// calibration is set up by [`crate::pipeline::run::SensorCompensation::pipeline`]).
+    pub range_bootstrap: bool,
     /// Keep scan points at the estimated poses (every third update, every second point) for the
     /// figure.
     pub keep_scan_points: bool,
@@ -255,6 +259,17 @@ impl Pipeline {
             }
         };
         let (pose, covariance) = if due {
+            if self.record.updates.is_empty() && self.config.range_bootstrap {
+                if let Some(calibration) = &mut self.calibration {
+                    let (extractor, conditioning) = (&mut self.extractor, self.config.conditioning);
+                    calibration.bootstrap(&frame.scans, &self.config.slam, &mut |scans, extraction| {
+                        extractor.extract_into(scans, extraction);
+                        if let Some(c) = conditioning {
+                            condition(extraction, c);
+                        }
+                    });
+                }
+            }
             let corrected = self.calibration.as_ref().map(|c| c.correct(&frame.scans));
             self.extractor.extract_into(corrected.as_ref().unwrap_or(&frame.scans), &mut self.extraction);
             if let Some(c) = self.config.conditioning {

@@ -122,6 +122,11 @@ pub struct RunConfig {
     /// default) as the compensation has it, on where the simulated laser's noise grows towards
     /// grazing incidence; `Some(true)` always, `Some(false)` never (`--incidence-model on|off`).
     pub incidence_model: Option<bool>,
+    /// Whether the scanners' range offsets, where calibrated, are first estimated from the first
+    /// frame ([`crate::pipeline::calibration::RangeOffsetCalibration::bootstrap`]; default true).
+    /// False reproduces runs from before the bootstrap (a `--record`ed log's replay always
+    /// bootstraps).
+    pub range_bootstrap: bool,
 }
 
 /// What the SLAM side of a simulated run knows about the sensors' documented errors, derived
@@ -271,6 +276,7 @@ impl SensorCompensation {
             odometry: (self.scan_delay > 0.0).then(|| OdometryPreprocessor::new(self.scan_delay, 0.0)),
             extra_odometry_noise: self.odometry_noise,
             range_calibration: (self.range_offset_gain > 0.0).then_some(self.range_offset_gain),
+            range_bootstrap: true,
             keep_scan_points,
             scan_matching: None,
         }
@@ -378,6 +384,7 @@ impl RunConfig {
             snapshot_every: DEFAULT_SNAPSHOT_EVERY,
             compensate: true,
             incidence_model: None,
+            range_bootstrap: true,
         }
     }
 }
@@ -413,6 +420,7 @@ impl RunConfig {
             "explorer": format!("{:?}", self.explorer),
             "compensate": self.compensate,
             "incidence_model": self.incidence_model,
+            "range_bootstrap": self.range_bootstrap,
         })
     }
 }
@@ -485,7 +493,10 @@ pub fn run_exploration(
         };
         (path.as_path(), header)
     });
-    let pipeline_config = compensation.pipeline(config.extraction.clone(), config.slam, false);
+    let pipeline_config = PipelineConfig {
+        range_bootstrap: config.range_bootstrap,
+        ..compensation.pipeline(config.extraction.clone(), config.slam, false)
+    };
     let source = |distance| Source::Simulated { seed: config.seed, map_to_world, truth: truth.clone(), distance };
     let mut pipeline = Pipeline::new(pipeline_config, &world.name, source(0.0), steps_header)?;
 
