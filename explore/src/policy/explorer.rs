@@ -513,6 +513,19 @@ struct Body {
     half_width: f64,
 }
 
+/// How a run ends where the robot is stuck: [`EndReason::AllChainsClosed`] when the map is
+/// finished all the same (every chain closed, no open end left: a robot wedged while following
+/// on after its map was finished, `ExplorerConfig::finish_distance`, generated mixed 506, 526
+/// and 624), [`EndReason::Stuck`] otherwise.
+fn stuck_or_finished(map: &MapSnapshot, sides: &SideCoverage) -> EndReason {
+    let chains = map.chains_with(sides);
+    if !chains.is_empty() && chains.iter().all(|ch| ch.closed) && open_ends(chains).next().is_none() {
+        EndReason::AllChainsClosed
+    } else {
+        EndReason::Stuck
+    }
+}
+
 /// A velocity command: forward speed (m/s) and turn rate (rad/s, counter-clockwise).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Twist {
@@ -765,7 +778,7 @@ impl Explorer {
             self.progress_anchor = (here, time);
         } else if time - self.progress_anchor.1 > c.stuck_time {
             if self.stats.stuck_recoveries >= c.stuck_recoveries {
-                self.mode = Mode::Done(EndReason::Stuck);
+                self.mode = Mode::Done(stuck_or_finished(map, &self.sides));
                 return Twist::default();
             }
             return self.recover_from_stuck(time, map);
@@ -1223,7 +1236,7 @@ impl Explorer {
         self.recovering = false;
         if matches!(self.mode, Mode::Done(_) | Mode::Settle { .. }) {
             // Nowhere else to go: the run ends where the robot is stuck.
-            self.mode = Mode::Done(EndReason::Stuck);
+            self.mode = Mode::Done(stuck_or_finished(map, &self.sides));
             return Twist::default();
         }
         let scan = ScanView::new(&self.points_for_control, &c, self.side, self.body);
@@ -2277,6 +2290,26 @@ mod tests {
         }
         assert_eq!(once.ended(), Some(EndReason::Stuck));
         assert!(t < config.stuck_time + 1.0);
+    }
+
+    /// Wedged where the map is finished all the same (every chain closed, no open end): the run
+    /// ends `all_chains_closed`, with or without a recovery first; with an unfinished or empty
+    /// map it ends `stuck` (the tests above and below).
+    #[test]
+    fn stuck_once_the_map_is_finished_ends_with_every_chain_closed() {
+        let map = closed_room(&[]);
+        let config = ExplorerConfig::default();
+        for recoveries in [0, config.stuck_recoveries] {
+            let mut wedged = explorer(ExplorerConfig { stuck_recoveries: recoveries, ..config });
+            let points = wall_ahead();
+            let mut t = 0.0;
+            while wedged.ended().is_none() && t < 10.0 * config.stuck_time {
+                wedged.step(t, false, &points, &map);
+                t += 0.1;
+            }
+            assert_eq!(wedged.ended(), Some(EndReason::AllChainsClosed), "{recoveries} recoveries allowed");
+            assert!(t > config.stuck_time, "ended by the stuck rule, after {t:.1} s");
+        }
     }
 
     #[test]
