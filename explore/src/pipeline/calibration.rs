@@ -221,17 +221,23 @@ mod tests {
     use smartrob_slam::filter::SlamConfig;
     use smartrob_slam::Pose2;
 
-    /// A robot turning slowly in a 6 m × 4 m room with only the range bias on: the learnt offset
-    /// between the front and the rear scanner comes within 3 mm of the drawn biases' difference
-    /// (seeds whose two biases differ by 5–25 mm), and the common part is not learnt.
-    #[test]
-    fn learnt_offsets_match_the_drawn_bias_difference() {
+    /// A 6 m × 4 m room with the robot in its middle, and the ideal sensor with only the range
+    /// bias on.
+    fn room_with_range_bias() -> (World, SimConfig) {
         let world = World::from_toml_str(
             "[robot]\nx = 3.0\ny = 2.0\n[[walls]]\npoints = [[0, 0], [6, 0], [6, 4], [0, 4]]\nclosed = true\n",
             "room.toml",
         )
         .expect("valid world");
-        let config = SimConfig::preset(Realism::Ideal).with_effect(Effect::RangeBias, Switch::On);
+        (world, SimConfig::preset(Realism::Ideal).with_effect(Effect::RangeBias, Switch::On))
+    }
+
+    /// A robot turning slowly in a 6 m × 4 m room with only the range bias on: the learnt offset
+    /// between the front and the rear scanner comes within 3 mm of the drawn biases' difference
+    /// (seeds whose two biases differ by 5–25 mm), and the common part is not learnt.
+    #[test]
+    fn learnt_offsets_match_the_drawn_bias_difference() {
+        let (world, config) = room_with_range_bias();
         for seed in [2, 5, 16] {
             let mut sim = Simulator::new(&world, config, seed);
             let bias = sim.range_bias();
@@ -267,12 +273,7 @@ mod tests {
     /// both halves of a side wall takes part of their offset as a tilt).
     #[test]
     fn the_first_frame_gives_the_offsets_before_any_map() {
-        let world = World::from_toml_str(
-            "[robot]\nx = 3.0\ny = 2.0\n[[walls]]\npoints = [[0, 0], [6, 0], [6, 4], [0, 4]]\nclosed = true\n",
-            "room.toml",
-        )
-        .expect("valid world");
-        let config = SimConfig::preset(Realism::Ideal).with_effect(Effect::RangeBias, Switch::On);
+        let (world, config) = room_with_range_bias();
         let compensation = SensorCompensation::from_sim(&config);
         let pipeline_config = compensation.pipeline(ExtractionConfig::default(), SlamConfig::default(), false);
         let (mut error2, mut drawn2) = (0.0, 0.0);
