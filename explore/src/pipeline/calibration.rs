@@ -285,10 +285,7 @@ mod tests {
             let mut extractor = smartrob_slam::extraction::Extractor::new(pipeline_config.extraction.clone());
             let conditioning = pipeline_config.conditioning;
             calibration.bootstrap(&frame.scans, &pipeline_config.slam, &mut |scans, extraction| {
-                extractor.extract_into(scans, extraction);
-                if let Some(c) = conditioning {
-                    crate::pipeline::process::condition(extraction, c);
-                }
+                crate::pipeline::process::extract_conditioned(&mut extractor, conditioning, scans, extraction);
             });
             let offsets = calibration.offsets();
             assert_eq!(offsets.len(), 2, "seed {seed}");

@@ -17,7 +17,7 @@ use smartrob_slam::extraction::{ExtractionConfig, Extractor};
 use smartrob_slam::features::Extraction;
 use smartrob_slam::filter::{Slam, SlamConfig, UpdateReport};
 use smartrob_slam::scanmatch::{ReferenceScan, ScanMatchConfig};
-use smartrob_slam::{OdometryIncrement, OdometryNoiseModel, Pose2, SensorFrame};
+use smartrob_slam::{OdometryIncrement, OdometryNoiseModel, Pose2, ScanSet, SensorFrame};
 use std::path::Path;
 
 /// When the filter is updated.
@@ -263,18 +263,13 @@ impl Pipeline {
                 if let Some(calibration) = &mut self.calibration {
                     let (extractor, conditioning) = (&mut self.extractor, self.config.conditioning);
                     calibration.bootstrap(&frame.scans, &self.config.slam, &mut |scans, extraction| {
-                        extractor.extract_into(scans, extraction);
-                        if let Some(c) = conditioning {
-                            condition(extraction, c);
-                        }
+                        extract_conditioned(extractor, conditioning, scans, extraction);
                     });
                 }
             }
             let corrected = self.calibration.as_ref().map(|c| c.correct(&frame.scans));
-            self.extractor.extract_into(corrected.as_ref().unwrap_or(&frame.scans), &mut self.extraction);
-            if let Some(c) = self.config.conditioning {
-                condition(&mut self.extraction, c);
-            }
+            let scans = corrected.as_ref().unwrap_or(&frame.scans);
+            extract_conditioned(&mut self.extractor, self.config.conditioning, scans, &mut self.extraction);
             let mut motion = match self.config.spacing {
                 UpdateSpacing::EveryFrame => {
                     let covariance = match self.config.extra_odometry_noise {
@@ -402,6 +397,20 @@ impl Pipeline {
 
 /// Drops the segments with too few points and adds the model-error floor to the covariance of
 /// the others.
+/// `scans` extracted into `out`, then conditioned where `conditioning` says: the segments an
+/// update sees.
+pub(crate) fn extract_conditioned(
+    extractor: &mut Extractor,
+    conditioning: Option<Conditioning>,
+    scans: &ScanSet,
+    out: &mut Extraction,
+) {
+    extractor.extract_into(scans, out);
+    if let Some(c) = conditioning {
+        condition(out, c);
+    }
+}
+
 pub(crate) fn condition(extraction: &mut Extraction, conditioning: Conditioning) {
     let [sa, sr] = conditioning.sigma_floor;
     let floor = Matrix2::new(sa * sa, 0.0, 0.0, sr * sr);

@@ -519,11 +519,17 @@ struct Body {
 /// and 624), [`EndReason::Stuck`] otherwise.
 fn stuck_or_finished(map: &MapSnapshot, sides: &SideCoverage) -> EndReason {
     let chains = map.chains_with(sides);
-    if !chains.is_empty() && chains.iter().all(|ch| ch.closed) && open_ends(chains).next().is_none() {
+    if !chains.is_empty() && finished(chains) {
         EndReason::AllChainsClosed
     } else {
         EndReason::Stuck
     }
+}
+
+/// Whether a map with `chains` is finished: every chain closed and no open end left (an empty
+/// map too).
+fn finished(chains: &[Chain]) -> bool {
+    chains.iter().all(|ch| ch.closed) && open_ends(chains).next().is_none()
 }
 
 /// A velocity command: forward speed (m/s) and turn rate (rad/s, counter-clockwise).
@@ -910,7 +916,7 @@ impl Explorer {
                     // of a floor runs through every room) only waits for the trail; after
                     // `finish_distance` the run ends.
                     let chains = map.chains_with(&self.sides);
-                    let finished = chains.iter().all(|ch| ch.closed) && open_ends(chains).next().is_none();
+                    let finished = finished(chains);
                     match self.followed_finished {
                         _ if !finished => self.followed_finished = None,
                         None => self.followed_finished = Some(0.0),
@@ -1265,7 +1271,7 @@ impl Explorer {
                 .copied()
                 .collect();
             if candidates.is_empty() {
-                let all_closed = chains.iter().all(|ch| ch.closed) && open_ends(chains).next().is_none();
+                let all_closed = finished(chains);
                 if !all_closed && self.reconsider_set_aside(time, here, map) {
                     return Twist::default();
                 }
